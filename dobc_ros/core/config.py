@@ -1,0 +1,366 @@
+"""Parameter schema, parameter-file loading and validation.
+
+One table, :data:`SCHEMA`, names every parameter of the package: its type,
+default, unit, range, which node owns it and whether it is structural
+(read-only while a node runs). The simulator, the ROS nodes (descriptors and
+the set-parameters callback) and the docs are all built from it.
+
+The parameter files are ROS 2 parameter YAML files: top-level keys are node
+names or wildcards (``/**``, ``/**/plant_simulator``, ``plant_simulator``),
+each with a ``ros__parameters`` mapping. :func:`load_params_file` merges every
+section, so ``dobc-sim`` reads exactly the file the nodes load with
+``--ros-args --params-file``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from .controller import SCHEMES, hurwitz_problem
+from .errors import ConfigError
+from .fuzzy import RULE_LAYOUTS
+from .observer import DRIVES
+
+PLANT = "plant_simulator"
+OBSERVER = "disturbance_observer"
+CONTROLLER = "adaptive_fuzzy_controller"
+REFERENCE = "reference_generator"
+NODES = (PLANT, OBSERVER, CONTROLLER, REFERENCE)
+ALL = NODES
+
+INF = float("inf")
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One parameter.
+
+    ``kind`` is one of ``"double"``, ``"integer"``, ``"string"``, ``"bool"``,
+    ``"double_array"``. ``low``/``high`` bound scalars or every array element
+    (inclusive unless ``strict``). ``choices`` limits strings.
+    """
+
+    name: str
+    kind: str
+    default: Any
+    description: str
+    nodes: tuple[str, ...]
+    read_only: bool = False
+    low: float = -INF
+    high: float = INF
+    strict_low: bool = False
+    choices: tuple[str, ...] = ()
+    unit: str = ""
+
+
+def _spec(*args: Any, **kw: Any) -> ParamSpec:
+    return ParamSpec(*args, **kw)
+
+
+SCHEMA: dict[str, ParamSpec] = {s.name: s for s in [
+    # structural, shared by every node
+    _spec("plant", "string", "chen2014_eq52", "Plant model name (built-in or a dobc_ros.plants entry point).", ALL, True),
+    _spec("n", "integer", 2, "Plant order n (x_n = y^(n-1)).", ALL, True, low=1, high=10),
+    _spec("m", "integer", 2, "Number of outputs / inputs m.", ALL, True, low=1, high=64),
+    _spec("control_rate", "double", 1000.0, "Control loop rate; every node samples at it.", ALL, True, low=0.0, high=100000.0, strict_low=True, unit="Hz"),
+    # plant simulator
+    _spec("initial_state", "double_array", [0.0, 0.1, -0.1, 0.1], "x(0) = [x_1; ...; x_n], length n*m.", (PLANT,), True, unit="state units"),
+    _spec("saturation_lower", "double_array", [-2.0, -1.5], "Lower ends of the actuator band, eq. (40) (= -u_i,min), length m. Unknown to the controller.", (PLANT,), unit="input units"),
+    _spec("saturation_upper", "double_array", [1.8, 1.2], "Upper ends of the actuator band, eq. (40) (= u_i,max), length m.", (PLANT,), unit="input units"),
+    _spec("integration_step", "double", 0.001, "RK4 step H; the control period must be a whole number of steps.", (PLANT,), True, low=0.0, high=1.0, strict_low=True, unit="s"),
+    _spec("uncertainty_gain", "double", 1.0, "Scales the model uncertainty dF(x) in the true plant.", (PLANT,), low=0.0, high=100.0),
+    _spec("disturbance_gain", "double", 1.0, "Scales the external disturbance d(x, t) in the true plant.", (PLANT,), low=0.0, high=100.0),
+    _spec("divergence_bound", "double", 1000.0, "The run stops as diverged when any |x_i| exceeds this.", (PLANT,), low=0.0, strict_low=True, unit="state units"),
+    # observer
+    _spec("observer_gain", "double_array", [200.0], "Observer gain K: length 1 (K = k I), m (diagonal) or m*m (row-major, symmetric). Theorem 1: K - I > 0.", (OBSERVER,)),
+    _spec("initial_disturbance_estimate", "double_array", [0.0, 0.1], "Dhat(0), length m; zhat(0) = Dhat(0) - K x_n(0).", (OBSERVER,), True),
+    _spec("observer_drive", "string", "virtual_control", "virtual_control: eq. (46), driven by u_r (Section 5); plant_input: eq. (16), driven by G(x) v (Section 3).", (OBSERVER,), True, choices=DRIVES),
+    # controller
+    _spec("scheme", "string", "section5", "section5: eqs. (41), (48), (51); section4: eqs. (30), (31), (34), needs invertible G.", (CONTROLLER,), True, choices=SCHEMES),
+    _spec("k", "double_array", [200.0], "[k_0, ..., k_{n-2}] of e_s, eq. (28), length n-1; the polynomial must be Hurwitz.", (CONTROLLER,)),
+    _spec("gamma", "double", 50.0, "gamma of tau, eq. (31). Theorem 2: gamma > 0.5.", (CONTROLLER,), low=0.5, strict_low=True, high=1e6),
+    _spec("beta", "double", 0.002, "beta (sigma-modification) of the adaptive law, eq. (34)/(51), > 0.", (CONTROLLER,), low=0.0, strict_low=True, high=1e6),
+    _spec("adaptation_gain", "double_array", [0.01], "Lambda of eq. (34)/(51): length 1 (Lambda = l I), r (diagonal) or r*r (symmetric); positive definite.", (CONTROLLER,)),
+    _spec("delta", "double", 0.05, "delta of the regularised inverse, eq. (41), > 0.", (CONTROLLER,), low=0.0, strict_low=True, high=1e6),
+    _spec("fuzzy_centres", "double_array", [-1.5, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5], "Centres of the Gaussian sets (shared by every input), Section 6.", (CONTROLLER,), True),
+    _spec("fuzzy_widths", "double_array", [2.0], "Standard deviations sigma of the sets, length 1 or as centres; the paper's /4 is sigma^2 = 4.", (CONTROLLER,), True, low=0.0, strict_low=True),
+    _spec("fuzzy_rules", "string", "diagonal", "diagonal: rule j = set j on every input (r = #centres); grid: every combination (r = #centres^(n*m)).", (CONTROLLER,), True, choices=RULE_LAYOUTS),
+    _spec("initial_weights", "double_array", [0.2], "W(0): length 1 (every entry) or r*m (row-major r x m).", (CONTROLLER,), True),
+    _spec("use_observer", "bool", True, "Ablation: false forces Dhat = 0 in the control law.", (CONTROLLER,)),
+    _spec("use_fuzzy", "bool", True, "Ablation: false forces W = 0 and stops adaptation.", (CONTROLLER,), True),
+    # reference
+    _spec("reference_type", "string", "sines", "sines: offsets + sum of sinusoids; smooth_step: C^n polynomial steps.", (REFERENCE,), True, choices=("sines", "smooth_step")),
+    _spec("reference_amplitudes", "double_array", [0.8, -0.5, 0.5, 0.5], "Sines: amplitudes, m*q row-major (output j, term q). Default is Section 6's y_d.", (REFERENCE,)),
+    _spec("reference_frequencies", "double_array", [1.0, 0.5, 1.0, 0.5], "Sines: angular frequencies, m*q.", (REFERENCE,), unit="rad/s"),
+    _spec("reference_phases", "double_array", [0.0, 0.0, 0.0, 0.0], "Sines: phases, m*q.", (REFERENCE,), unit="rad"),
+    _spec("reference_offsets", "double_array", [0.0, 0.0], "Sines: constant offsets, length m.", (REFERENCE,)),
+    _spec("step_start", "double_array", [0.0, 0.0], "Smooth step: levels before, length m.", (REFERENCE,)),
+    _spec("step_end", "double_array", [0.5, -0.5], "Smooth step: levels after, length m.", (REFERENCE,)),
+    _spec("step_time", "double", 1.0, "Smooth step: start time.", (REFERENCE,), low=0.0, unit="s"),
+    _spec("step_rise", "double", 2.0, "Smooth step: rise time.", (REFERENCE,), low=0.0, strict_low=True, unit="s"),
+]}
+
+
+def specs_for(node: str) -> list[ParamSpec]:
+    """The parameters node ``node`` declares, in schema order."""
+    return [s for s in SCHEMA.values() if node in s.nodes]
+
+
+def defaults() -> dict[str, Any]:
+    """Every parameter at its default."""
+    return {name: (list(s.default) if isinstance(s.default, list) else s.default) for name, s in SCHEMA.items()}
+
+
+# --------------------------------------------------------------------------- files
+
+def load_params_file(path: str | Path) -> dict[str, Any]:
+    """Read a ROS 2 parameters YAML file and merge all its sections.
+
+    Nested mappings become dotted names, as ROS does. A name given twice with
+    different values in different sections is an error, as is an unknown name.
+
+    Raises
+    ------
+    ConfigError
+        File unreadable, not a ROS 2 parameters file, unknown or conflicting names.
+    """
+    p = Path(path)
+    try:
+        doc = yaml.safe_load(p.read_text())
+    except OSError as exc:
+        raise ConfigError(f"cannot read config {p}: {exc.strerror}") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"config {p} is not valid YAML: {exc}") from None
+    if not isinstance(doc, dict) or not doc:
+        raise ConfigError(f"config {p} is not a ROS 2 parameters file (expected '<node>: ros__parameters:')")
+    merged: dict[str, Any] = {}
+    origin: dict[str, str] = {}
+    for section, body in doc.items():
+        if not isinstance(body, dict) or "ros__parameters" not in body:
+            raise ConfigError(f"config {p}: section {section!r} has no 'ros__parameters' mapping")
+        for name, value in _flatten(body["ros__parameters"] or {}).items():
+            if name not in SCHEMA:
+                raise ConfigError(f"config {p}: unknown parameter {name!r} in section {section!r}")
+            if name in merged and merged[name] != value:
+                raise ConfigError(f"config {p}: parameter {name!r} is {merged[name]!r} in {origin[name]!r} but {value!r} in {section!r}")
+            merged[name] = value
+            origin[name] = str(section)
+    return merged
+
+
+def _flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in d.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(_flatten(value, name + "."))
+        else:
+            out[name] = value
+    return out
+
+
+def dump_params(values: Mapping[str, Any]) -> str:
+    """Write ``values`` as a ROS 2 parameters file with one section per node (``/**/<node>``) plus ``/**`` for shared ones."""
+    doc: dict[str, Any] = {}
+    shared = {k: v for k, v in values.items() if SCHEMA[k].nodes == ALL}
+    if shared:
+        doc["/**"] = {"ros__parameters": shared}
+    for node in NODES:
+        own = {k: v for k, v in values.items() if SCHEMA[k].nodes == (node,)}
+        if own:
+            doc[f"/**/{node}"] = {"ros__parameters": own}
+    return yaml.safe_dump(doc, sort_keys=False, default_flow_style=None)
+
+
+# --------------------------------------------------------------------------- validation
+
+def coerce(spec: ParamSpec, value: Any) -> Any:
+    """Convert ``value`` to ``spec.kind`` (an integer literal is a valid double), or raise ConfigError."""
+    name = spec.name
+    kind = spec.kind
+    if kind == "double":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{name} must be a number, got {value!r}")
+        return float(value)
+    if kind == "integer":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{name} must be an integer, got {value!r}")
+        return int(value)
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise ConfigError(f"{name} must be true or false, got {value!r}")
+        return value
+    if kind == "string":
+        if not isinstance(value, str):
+            raise ConfigError(f"{name} must be a string, got {value!r}")
+        return value
+    # double_array
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        value = [value]
+    if not isinstance(value, (list, tuple, np.ndarray)) or any(isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) for v in value):
+        raise ConfigError(f"{name} must be a list of numbers, got {value!r}")
+    return [float(v) for v in value]
+
+
+def check_scalar(spec: ParamSpec, value: Any) -> None:
+    """Range, finiteness and choice checks of one coerced value; raises ConfigError."""
+    name = spec.name
+    if spec.kind == "string":
+        if spec.choices and value not in spec.choices:
+            raise ConfigError(f"{name} must be one of {', '.join(spec.choices)}; got {value!r}")
+        return
+    if spec.kind == "bool":
+        return
+    vals = np.atleast_1d(np.asarray(value, dtype=float))
+    if vals.size and not np.all(np.isfinite(vals)) and not name.startswith("saturation_"):
+        raise ConfigError(f"{name} must be finite, got {value!r}")
+    if np.isnan(vals).any():
+        raise ConfigError(f"{name} must not be NaN")
+    lo_ok = vals > spec.low if spec.strict_low else vals >= spec.low
+    if not np.all(lo_ok):
+        op = ">" if spec.strict_low else ">="
+        raise ConfigError(f"{name} must be {op} {spec.low:g}, got {value!r}")
+    if not np.all(vals <= spec.high):
+        raise ConfigError(f"{name} must be <= {spec.high:g}, got {value!r}")
+
+
+def square_matrix(name: str, values: list[float], size: int) -> np.ndarray:
+    """Expand a length-1 / length-size / length-size^2 list to a symmetric (size, size) matrix."""
+    a = np.asarray(values, dtype=float)
+    if a.size == 1:
+        return a[0] * np.eye(size)
+    if a.size == size:
+        return np.diag(a)
+    if a.size == size * size:
+        M = a.reshape(size, size)
+        if not np.allclose(M, M.T, rtol=0, atol=1e-12 * max(1.0, float(np.abs(M).max()))):
+            raise ConfigError(f"{name} must be symmetric")
+        return M
+    raise ConfigError(f"{name} must have length 1, {size} or {size * size}, got {a.size}")
+
+
+def n_rules(values: Mapping[str, Any]) -> int:
+    """Number of fuzzy rules r implied by the parameters."""
+    s = len(values["fuzzy_centres"])
+    return s if values["fuzzy_rules"] == "diagonal" else s ** (int(values["n"]) * int(values["m"]))
+
+
+def _require_len(values: Mapping[str, Any], name: str, length: int, what: str) -> None:
+    got = len(values[name])
+    if got != length:
+        raise ConfigError(f"{name} must have length {what} = {length}, got {got}")
+
+
+def cross_check(values: Mapping[str, Any], names: Iterable[str]) -> list[str]:
+    """Check the conditions linking parameters, for those of ``names`` present.
+
+    Returns the list of warnings (conditions of the proofs that are advisable but
+    not required). Raises ConfigError on the first violated hard condition:
+    sizes against n and m, ``K = K^T``, ``K - I > 0`` (Theorem 1),
+    Hurwitz ``k`` (eq. 28), ``Lambda = Lambda^T > 0``, saturation band order,
+    and that the control period is a whole number of RK4 steps.
+    """
+    names = set(names)
+    n, m = int(values["n"]), int(values["m"])
+    warnings: list[str] = []
+    if "initial_state" in names:
+        _require_len(values, "initial_state", n * m, "n*m")
+    for nm in ("saturation_lower", "saturation_upper", "initial_disturbance_estimate"):
+        if nm in names:
+            _require_len(values, nm, m, "m")
+    if {"saturation_lower", "saturation_upper"} <= names:
+        lo, hi = np.asarray(values["saturation_lower"]), np.asarray(values["saturation_upper"])
+        if np.any(lo > hi):
+            raise ConfigError(f"saturation_lower must be <= saturation_upper for every input, got {list(lo)} and {list(hi)}")
+    if "integration_step" in names:
+        ratio = 1.0 / (float(values["control_rate"]) * float(values["integration_step"]))
+        if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
+            raise ConfigError(f"the control period 1/control_rate must be a whole number (>= 1) of integration_step; got {ratio:.6g} steps")
+    if "observer_gain" in names:
+        K = square_matrix("observer_gain", values["observer_gain"], m)
+        lam = float(np.linalg.eigvalsh(K).min())
+        if lam <= 1.0:
+            raise ConfigError(f"observer_gain violates K - I > 0 (Theorem 1): smallest eigenvalue of K is {lam:.6g} <= 1")
+        if lam <= 1.5:
+            warnings.append(f"observer_gain: K - 1.5 I is not positive definite (smallest eigenvalue {lam:.6g}); the proof of Theorem 2, eq. (38), uses it")
+    if "k" in names:
+        _require_len(values, "k", n - 1, "n-1")
+        why = hurwitz_problem(np.asarray(values["k"]))
+        if why:
+            raise ConfigError(f"k violates the Hurwitz condition of eq. (28): {why}")
+    if "adaptation_gain" in names:
+        r = n_rules(values)
+        L = square_matrix("adaptation_gain", values["adaptation_gain"], r)
+        lam = float(np.linalg.eigvalsh(L).min()) if r <= 512 else float(np.min(np.diag(L)))
+        if lam <= 0.0:
+            raise ConfigError(f"adaptation_gain violates Lambda > 0 (eq. 34/51): smallest eigenvalue {lam:.6g} <= 0")
+    if "fuzzy_widths" in names:
+        w = len(values["fuzzy_widths"])
+        if w not in (1, len(values["fuzzy_centres"])):
+            raise ConfigError(f"fuzzy_widths must have length 1 or len(fuzzy_centres) = {len(values['fuzzy_centres'])}, got {w}")
+    if "fuzzy_rules" in names and n_rules(values) > 100000:
+        raise ConfigError(f"fuzzy_rules=grid gives {n_rules(values)} rules; more than 100000 is refused")
+    if "initial_weights" in names:
+        r = n_rules(values)
+        if len(values["initial_weights"]) not in (1, r * m):
+            raise ConfigError(f"initial_weights must have length 1 or r*m = {r * m}, got {len(values['initial_weights'])}")
+    if "scheme" in names and "observer_drive" in names:
+        pass  # any combination is admissible; Section 4 with virtual_control drive equals eq. (16) since G v = u_r
+    if "reference_amplitudes" in names and values["reference_type"] == "sines":
+        q = len(values["reference_amplitudes"])
+        if q % m:
+            raise ConfigError(f"reference_amplitudes must have length m*q (a multiple of m={m}), got {q}")
+        for nm in ("reference_frequencies", "reference_phases"):
+            if len(values[nm]) != q:
+                raise ConfigError(f"{nm} must have the length of reference_amplitudes ({q}), got {len(values[nm])}")
+        _require_len(values, "reference_offsets", m, "m")
+    if "step_start" in names and values["reference_type"] == "smooth_step":
+        _require_len(values, "step_start", m, "m")
+        _require_len(values, "step_end", m, "m")
+    return warnings
+
+
+def validate(values: Mapping[str, Any], names: Iterable[str] | None = None) -> tuple[dict[str, Any], list[str]]:
+    """Coerce and check parameters.
+
+    Parameters
+    ----------
+    values : mapping
+        Parameter values; missing names take their defaults.
+    names : iterable of str, optional
+        Restrict the checks to these (a node's own parameters). Default: all.
+
+    Returns
+    -------
+    (dict, list of str)
+        The complete coerced parameter set and the warnings.
+
+    Raises
+    ------
+    ConfigError
+        Unknown name, wrong type, out of range, or a violated condition.
+    """
+    full = defaults()
+    for name, value in values.items():
+        if name not in SCHEMA:
+            raise ConfigError(f"unknown parameter {name!r}")
+        full[name] = coerce(SCHEMA[name], value)
+    check = list(SCHEMA) if names is None else list(names)
+    for name in check:
+        check_scalar(SCHEMA[name], full[name])
+    return full, cross_check(full, check)
+
+
+@dataclass
+class LoadedConfig:
+    """A validated parameter set with its origin."""
+
+    values: dict[str, Any]
+    warnings: list[str] = field(default_factory=list)
+    source: str = ""

@@ -1,0 +1,221 @@
+"""Adaptive fuzzy tracking controllers, Sections 4 and 5.
+
+Shared pieces (general order ``n``; ``E[i] = e^(i)`` with ``e = y_d - y``):
+
+    e_s    = e^(n-1) + k_{n-2} e^(n-2) + ... + k_0 e                 eq. (28)
+    ebar_s = k_{n-2} e^(n-1) + ... + k_0 e'  ( = e_s' - e^(n) )     eq. (29)
+    tau    = y_d^(n) + gamma e_s + ebar_s                            eq. (31)
+    W'     = -Lambda (phi(Z) e_s^T + beta W)                         eq. (34)/(51)
+
+Section 4 (invertible ``G``):  u = G^-1 (-F - W^T phi + tau - Dhat)          eq. (30)
+Section 5 (any ``G``):         u_r = -F - W^T phi + tau - Dhat                eq. (48)
+                               v = G^T (G G^T + delta I)^-1 u_r              eq. (41)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .errors import ConfigError, SingularGainError
+from .fuzzy import FuzzySystem
+from .integrate import LinearZOH
+from .plants import Plant
+
+Array = NDArray[np.float64]
+
+SCHEMES = ("section5", "section4")
+
+#: condition number above which the Section 4 controller treats G(x) as singular
+SINGULAR_CONDITION = 1e12
+
+
+def hurwitz_problem(k: Array) -> str | None:
+    """Why ``s^{n-1} + k_{n-2} s^{n-2} + ... + k_0`` is not Hurwitz, or ``None`` if it is.
+
+    ``k = [k_0, ..., k_{n-2}]`` (ascending powers); an empty ``k`` (``n = 1``) is Hurwitz.
+    """
+    k = np.asarray(k, dtype=float)
+    if k.size == 0:
+        return None
+    if not np.all(np.isfinite(k)):
+        return "k must be finite"
+    roots = np.roots(np.concatenate(([1.0], k[::-1])))
+    worst = float(np.max(roots.real))
+    if worst >= -1e-9 * max(1.0, float(np.max(np.abs(roots)))):  # roots on the imaginary axis are not Hurwitz
+        return f"s^{k.size} + k_{k.size - 1} s^{k.size - 1} + ... + k_0 is not Hurwitz (a root has real part {worst:.3g} >= 0)"
+    return None
+
+
+def regularised_inverse(G: Array, delta: float) -> Array:
+    """``G^T (G G^T + delta I)^-1``, eq. (41); shape (m, m), defined for any ``G`` when ``delta > 0``."""
+    m = G.shape[0]
+    return np.linalg.solve(G @ G.T + delta * np.eye(m), G).T
+
+
+@dataclass
+class ErrorSignals:
+    """Tracking signals at one instant.
+
+    Attributes
+    ----------
+    E : ndarray, shape (n, m)
+        ``E[i] = e^(i) = y_d^(i) - x_{i+1}``.
+    es : ndarray, shape (m,)
+        Filtered error, eq. (28).
+    es_bar : ndarray, shape (m,)
+        The part of ``e_s'`` free of ``e^(n)``, eq. (29).
+    tau : ndarray, shape (m,)
+        Eq. (31).
+    """
+
+    E: Array
+    es: Array
+    es_bar: Array
+    tau: Array
+
+
+def error_signals(x: Array, Yd: Array, k: Array, gamma: float, n: int, m: int) -> ErrorSignals:
+    """Compute ``e``, ``e_s``, ``ebar_s`` and ``tau`` (eqs. 27-29, 31).
+
+    Parameters
+    ----------
+    x : ndarray, shape (n*m,)
+        State.
+    Yd : ndarray, shape (n+1, m)
+        ``Yd[i] = y_d^(i)``.
+    k : ndarray, shape (n-1,)
+        ``[k_0, ..., k_{n-2}]``.
+    gamma : float
+        Gain of eq. (31), > 0.
+    """
+    X = np.asarray(x, dtype=float).reshape(n, m)
+    E = Yd[:n] - X
+    es = E[n - 1].copy()
+    es_bar = np.zeros(m)
+    for i in range(n - 1):
+        es += k[i] * E[i]
+        es_bar += k[i] * E[i + 1]
+    tau = Yd[n] + gamma * es + es_bar
+    return ErrorSignals(E=E, es=es, es_bar=es_bar, tau=tau)
+
+
+@dataclass
+class ControlOutput:
+    """Everything one evaluation of the control law produces.
+
+    Attributes
+    ----------
+    ur : ndarray, shape (m,)
+        Virtual control (eq. 48); for Section 4 it is ``G(x) v``.
+    v : ndarray, shape (m,)
+        Demanded input sent to the actuator.
+    signals : ErrorSignals
+    phi : ndarray, shape (r,)
+        Fuzzy basis at ``Z = x``.
+    """
+
+    ur: Array
+    v: Array
+    signals: ErrorSignals
+    phi: Array
+
+
+@dataclass
+class ControllerGains:
+    """Tunable gains of the controller (every one may change during a run).
+
+    ``k`` shape (n-1,), ``Lambda`` shape (r, r) symmetric positive definite.
+    """
+
+    k: Array
+    gamma: float
+    beta: float
+    Lambda: Array
+    delta: float
+
+
+class AdaptiveFuzzyController:
+    """Section 4/5 adaptive fuzzy tracking controller with its weight state ``W``.
+
+    Parameters
+    ----------
+    plant : Plant
+        Supplies ``F``, ``G``, ``n``, ``m``.
+    fuzzy : FuzzySystem
+        Basis ``phi(Z)`` with ``Z = x``.
+    gains : ControllerGains
+    W0 : ndarray, shape (r, m)
+        Initial weights.
+    period : float
+        Control period ``T`` [s] for :meth:`update_weights`.
+    scheme : {"section5", "section4"}
+    use_observer, use_fuzzy : bool
+        Ablations: ``False`` forces ``Dhat = 0`` / ``W = 0`` with no adaptation.
+    """
+
+    def __init__(self, plant: Plant, fuzzy: FuzzySystem, gains: ControllerGains, W0: Array,
+                 period: float, scheme: str = "section5", use_observer: bool = True,
+                 use_fuzzy: bool = True) -> None:
+        if scheme not in SCHEMES:
+            raise ConfigError(f"controller scheme must be one of {SCHEMES}, got {scheme!r}")
+        self.plant = plant
+        self.fuzzy = fuzzy
+        self.n, self.m = plant.n, plant.m
+        self.scheme = scheme
+        self.period = float(period)
+        self.use_observer = use_observer
+        self.use_fuzzy = use_fuzzy
+        self.W = np.asarray(W0, dtype=float).reshape(fuzzy.n_rules, self.m).copy()
+        if not use_fuzzy:
+            self.W[:] = 0.0
+        self.set_gains(gains)
+
+    def set_gains(self, gains: ControllerGains) -> None:
+        """Install new gains; they apply from the next call on. ``W`` is kept."""
+        self.gains = gains
+        self._zoh = LinearZOH(gains.beta * gains.Lambda, self.period)
+
+    def law(self, x: Array, Yd: Array, dhat: Array, W: Array | None = None) -> ControlOutput:
+        """Evaluate the control law at state ``x`` (eqs. 30-31 or 41, 48).
+
+        Raises
+        ------
+        SingularGainError
+            Section 4 only, when ``G(x)`` is singular (condition > 1e12).
+        """
+        W = self.W if W is None else W
+        g = self.gains
+        sig = error_signals(x, Yd, g.k, g.gamma, self.n, self.m)
+        phi = self.fuzzy.basis(x)
+        ur = -self.plant.F(x) + sig.tau
+        if self.use_fuzzy:
+            ur -= W.T @ phi
+        if self.use_observer:
+            ur -= dhat
+        G = self.plant.G(x)
+        if self.scheme == "section5":
+            v: Array = regularised_inverse(G, g.delta) @ ur
+        else:
+            cond = np.linalg.cond(G)
+            if not np.isfinite(cond) or cond > SINGULAR_CONDITION:
+                raise SingularGainError(f"G(x) is singular (condition number {cond:.3g}) at x={np.array2string(x, precision=4)}; "
+                                        "the Section 4 controller (eq. 30) needs an invertible G, use scheme section5")
+            v = np.asarray(np.linalg.solve(G, ur), dtype=float)
+        return ControlOutput(ur=ur, v=v, signals=sig, phi=phi)
+
+    def weight_rate(self, W: Array, out: ControlOutput) -> Array:
+        """``W' = -Lambda (phi e_s^T + beta W)``, eq. (34)/(51); shape (r, m)."""
+        if not self.use_fuzzy:
+            return np.zeros_like(W)
+        g = self.gains
+        return -g.Lambda @ (np.outer(out.phi, out.signals.es) + g.beta * W)
+
+    def update_weights(self, out: ControlOutput) -> None:
+        """Advance ``W`` one period with ``phi`` and ``e_s`` held (exact ZOH of eq. 51)."""
+        if not self.use_fuzzy:
+            return
+        c = -self.gains.Lambda @ np.outer(out.phi, out.signals.es)
+        self.W = np.asarray(self._zoh(self.W, c), dtype=float)

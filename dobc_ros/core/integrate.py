@@ -1,0 +1,78 @@
+"""Fixed-step integrators.
+
+Two pieces: a classical fourth-order Runge-Kutta step for general right-hand
+sides, and the exact zero-order-hold solution of a linear system
+``x' = -A x + c`` with symmetric positive-definite ``A`` and constant ``c``,
+which the sampled observer (eq. 46) and adaptive law (eq. 51) use so that they
+stay stable at any sample period.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+RHS = Callable[[float, Array], Array]
+
+
+def rk4_step(f: RHS, t: float, x: Array, h: float) -> Array:
+    """Advance ``x' = f(t, x)`` by one classical RK4 step.
+
+    Parameters
+    ----------
+    f : callable
+        Right-hand side ``f(t, x) -> dx/dt`` with the shape of ``x``.
+    t : float
+        Current time [s].
+    x : ndarray, shape (N,)
+        Current state.
+    h : float
+        Step size [s], > 0.
+
+    Returns
+    -------
+    ndarray, shape (N,)
+        State at ``t + h``. Local error is O(h^5).
+    """
+    k1 = f(t, x)
+    k2 = f(t + 0.5 * h, x + (0.5 * h) * k1)
+    k3 = f(t + 0.5 * h, x + (0.5 * h) * k2)
+    k4 = f(t + h, x + h * k3)
+    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+class LinearZOH:
+    """Exact discretisation of ``x' = -A x + c`` over a period ``T`` with ``c`` held.
+
+    ``x(T) = e^{-AT} x(0) + A^{-1} (I - e^{-AT}) c``, computed through the
+    eigen-decomposition of the symmetric positive-definite ``A``; ``expm1`` keeps
+    it accurate when ``A T`` is tiny (the paper's ``beta * Lambda`` is 2e-5).
+
+    Parameters
+    ----------
+    A : ndarray, shape (N, N)
+        Symmetric positive-definite matrix.
+    T : float
+        Period [s], > 0.
+    """
+
+    def __init__(self, A: Array, T: float) -> None:
+        lam, Q = np.linalg.eigh(np.asarray(A, dtype=float))
+        if lam.min() <= 0.0:
+            raise ValueError("LinearZOH needs a positive-definite matrix")
+        self._Q = Q
+        self._decay = np.exp(-lam * T)[:, None]
+        self._gain = (-np.expm1(-lam * T) / lam)[:, None]
+
+    def __call__(self, x0: Array, c: Array) -> Array:
+        """Return ``x(T)`` from ``x(0) = x0`` with input ``c``; shapes (N,) or (N, k)."""
+        Q = self._Q
+        x0m = np.asarray(x0, dtype=float)
+        vec = x0m.ndim == 1
+        a = Q.T @ (x0m[:, None] if vec else x0m)
+        b = Q.T @ (np.asarray(c, dtype=float)[:, None] if vec else c)
+        out = Q @ (self._decay * a + self._gain * b)
+        return out[:, 0] if vec else out

@@ -1,0 +1,102 @@
+"""Nonlinear disturbance observers, eqs. (14)-(17) and (46)-(47).
+
+With the auxiliary variable ``z = D - K x_n`` (eq. 14) the observer is
+
+    zhat' = -K (F(x) + b + zhat + K x_n),      Dhat = zhat + K x_n
+
+where the drive ``b`` is ``G(x) u`` in Section 3 (eq. 16) and the virtual
+control ``u_r`` in Section 5 (eq. 46), whose compound disturbance (eq. 44) also
+holds the saturation and regularisation errors.
+
+The class keeps ``zhat`` and offers both the continuous right-hand side (for the
+``continuous`` mode) and a sampled update over one control period (for the
+``sampled`` mode and the ROS node, see :meth:`DisturbanceObserver.update`),
+which is stable for any ``K T``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .integrate import LinearZOH
+from .plants import Plant
+
+Array = NDArray[np.float64]
+
+DRIVES = ("virtual_control", "plant_input")
+
+
+class DisturbanceObserver:
+    """Observer state and laws.
+
+    Parameters
+    ----------
+    plant : Plant
+        Supplies the known ``F(x)`` and ``G(x)``.
+    K : ndarray, shape (m, m)
+        Symmetric gain, ``K - I > 0`` (Theorem 1).
+    dhat0 : ndarray, shape (m,)
+        Initial estimate ``Dhat(0)``.
+    x0 : ndarray, shape (n*m,)
+        Initial state, to set ``zhat(0) = Dhat(0) - K x_n(0)``.
+    period : float
+        Control period ``T`` [s] for :meth:`update`.
+    drive : {"virtual_control", "plant_input"}
+        Eq. (46) (``b = u_r``) or eq. (16) (``b = G(x) u``).
+    """
+
+    def __init__(self, plant: Plant, K: Array, dhat0: Array, x0: Array, period: float,
+                 drive: str = "virtual_control") -> None:
+        if drive not in DRIVES:
+            raise ValueError(f"observer drive must be one of {DRIVES}, got {drive!r}")
+        self.plant = plant
+        self.m = plant.m
+        self.drive = drive
+        self.period = float(period)
+        self.K = np.asarray(K, dtype=float)
+        self._zoh = LinearZOH(self.K, self.period)
+        self.zhat = np.asarray(dhat0, dtype=float) - self.K @ self._xn(x0)
+
+    def _xn(self, x: Array) -> Array:
+        return np.asarray(x, dtype=float)[-self.m:]
+
+    def set_gain(self, K: Array, x: Array) -> None:
+        """Change ``K`` at state ``x`` keeping ``Dhat = zhat + K x_n`` unchanged."""
+        dhat = self.estimate(x)
+        self.K = np.asarray(K, dtype=float)
+        self._zoh = LinearZOH(self.K, self.period)
+        self.zhat = dhat - self.K @ self._xn(x)
+
+    def estimate(self, x: Array, zhat: Array | None = None) -> Array:
+        """``Dhat = zhat + K x_n``, eq. (17)/(47); shape (m,)."""
+        z = self.zhat if zhat is None else zhat
+        return z + self.K @ self._xn(x)
+
+    def drive_term(self, x: Array, drive_input: Array) -> Array:
+        """``F(x) + b``: ``b = u_r`` (eq. 46) or ``b = G(x) u`` (eq. 16); shape (m,)."""
+        if self.drive == "virtual_control":
+            return self.plant.F(x) + drive_input
+        return self.plant.F(x) + self.plant.G(x) @ drive_input
+
+    def rate(self, zhat: Array, x: Array, drive_input: Array) -> Array:
+        """``zhat'`` of eq. (16)/(46); shape (m,)."""
+        return -self.K @ (self.drive_term(x, drive_input) + zhat + self.K @ self._xn(x))
+
+    def update(self, x: Array, x_next: Array, drive_input: Array) -> None:
+        """Advance one control period, from sample ``x`` to the newly measured ``x_next``.
+
+        In terms of the estimate, eq. (46)-(47) read ``Dhat' = K (x_n' - F(x) - b - Dhat)``.
+        Over one period with ``b`` held (ZOH) and ``x_n'`` replaced by the measured
+        increment ``(x_n,k+1 - x_n,k) / T`` this is solved exactly:
+
+            Dhat_{k+1} = e^{-KT} Dhat_k + (I - e^{-KT}) ((x_n,k+1 - x_n,k)/T - F(x_k) - b_k)
+
+        and ``zhat_{k+1} = Dhat_{k+1} - K x_n,k+1``. Unlike integrating eq. (46) with
+        ``x`` held, this has no O(KT) bias for a constant disturbance, and it is
+        stable for any ``K T``. It tends to eq. (46) as ``T -> 0``.
+        """
+        dhat = self.estimate(x)
+        measured = (self._xn(x_next) - self._xn(x)) / self.period - self.drive_term(x, drive_input)
+        dhat_next = self._zoh(dhat, self.K @ measured)
+        self.zhat = dhat_next - self.K @ self._xn(x_next)

@@ -1,0 +1,180 @@
+"""The monolithic closed-loop simulation (no ROS), in two modes.
+
+``continuous`` (the paper's setting): observer, adaptive law and control law are
+evaluated inside the ODE right-hand side; the augmented state
+``[x, zhat, vec(W)]`` is integrated by RK4 with step ``H``.
+
+``sampled`` (what the node suite computes): the step functions of
+:mod:`dobc_ros.core.step` run once per control period ``T``; the plant is
+integrated by RK4 substeps of ``H`` under a zero-order hold on ``u``.
+
+Both record one row per control sample ``t_k = k T``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .build import build_controller, build_observer, build_plant, build_reference, period
+from .controller import AdaptiveFuzzyController, ControlOutput
+from .errors import DivergenceError, SingularGainError
+from .integrate import rk4_step
+from .observer import DisturbanceObserver
+from .records import columns_of
+from .step import PlantStepper, build_plant_stepper, state_labels
+
+Array = NDArray[np.float64]
+MODES = ("continuous", "sampled")
+
+
+def csv_columns(n: int, m: int) -> list[str]:
+    """The output columns: ``t, x.., yd_j, e_j, v_j, u_j, ur_j, dhat_j, w_norm``."""
+    cols = ["t"] + state_labels(n, m)
+    for prefix in ("yd", "e", "v", "u", "ur", "dhat"):
+        cols += [f"{prefix}_{j + 1}" for j in range(m)]
+    return cols + ["w_norm"]
+
+
+@dataclass
+class SimResult:
+    """A simulation run.
+
+    Attributes
+    ----------
+    columns : list of str
+        Column names, :func:`csv_columns`.
+    data : ndarray, shape (samples, len(columns))
+        One row per recorded control sample, finite.
+    divergence : DivergenceError or None
+        Why the run stopped early, if it did.
+    values : dict
+        The parameters used.
+    """
+
+    columns: list[str]
+    data: Array
+    divergence: DivergenceError | None = None
+    values: dict[str, Any] = field(default_factory=dict)
+
+    def column(self, prefix: str) -> Array:
+        """All columns ``prefix_1..prefix_m`` (or the single column ``prefix``), shape (samples, k)."""
+        return columns_of(self.columns, self.data, prefix)
+
+
+def _row(t: float, x: Array, Yd: Array, out: ControlOutput, u: Array, dhat: Array, W: Array) -> Array:
+    return np.concatenate(([t], x, Yd[0], out.signals.E[0], out.v, u, out.ur, dhat, [np.linalg.norm(W)]))
+
+
+def _drive_input(obs: DisturbanceObserver, out: ControlOutput) -> Array:
+    return out.ur if obs.drive == "virtual_control" else out.v
+
+
+def simulate(values: Mapping[str, Any], mode: str, duration: float) -> SimResult:
+    """Run the closed loop for ``duration`` seconds.
+
+    Parameters
+    ----------
+    values : mapping
+        Validated parameters (:func:`dobc_ros.core.config.validate`).
+    mode : {"continuous", "sampled"}
+    duration : float
+        Simulated time [s].
+
+    Returns
+    -------
+    SimResult
+        Rows up to the last finite sample; ``divergence`` set if it stopped early.
+    """
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {MODES}")
+    n, m = int(values["n"]), int(values["m"])
+    T = period(values)
+    steps = int(round(duration / T))
+    plant = build_plant(values)
+    stepper = build_plant_stepper(values, plant)
+    obs = build_observer(values)
+    ctrl = build_controller(values)
+    ref = build_reference(values)
+    x = np.asarray(values["initial_state"], dtype=float).copy()
+    labels = state_labels(n, m)
+    rows: list[Array] = []
+    divergence: DivergenceError | None = None
+    run = _run_sampled if mode == "sampled" else _run_continuous
+    try:
+        with np.errstate(all="ignore"):  # divergence is detected and reported, not warned about
+            run(rows, steps, T, n, x, stepper, obs, ctrl, ref, labels)
+    except DivergenceError as exc:
+        divergence = exc
+    return SimResult(csv_columns(n, m), np.array(rows).reshape(len(rows), len(csv_columns(n, m))),
+                     divergence, dict(values))
+
+
+def _law(ctrl: AdaptiveFuzzyController, t: float, x: Array, Yd: Array, dhat: Array, W: Array | None = None) -> ControlOutput:
+    try:
+        return ctrl.law(x, Yd, dhat, W)
+    except SingularGainError as exc:
+        raise DivergenceError(t, str(exc)) from None
+
+
+def _run_sampled(rows: list[Array], steps: int, T: float, n: int, x: Array, stepper: PlantStepper,
+                 obs: DisturbanceObserver, ctrl: AdaptiveFuzzyController, ref: Any, labels: list[str]) -> None:
+    for k in range(steps + 1):
+        t = k * T
+        Yd = ref(t, n)
+        dhat = obs.estimate(x)
+        out = _law(ctrl, t, x, Yd, dhat)
+        u = stepper.apply(out.v)
+        row = _row(t, x, Yd, out, u, dhat, ctrl.W)
+        if not np.all(np.isfinite(row)):
+            raise DivergenceError(t, "non-finite control signal")
+        rows.append(row)
+        if k == steps:
+            return
+        ctrl.update_weights(out)
+        x_next = stepper.advance(t, x, u)
+        stepper.check(t + T, x_next, labels)
+        obs.update(x, x_next, _drive_input(obs, out))
+        x = x_next
+
+
+def _run_continuous(rows: list[Array], steps: int, T: float, n: int, x: Array, stepper: PlantStepper,
+                    obs: DisturbanceObserver, ctrl: AdaptiveFuzzyController, ref: Any, labels: list[str]) -> None:
+    N, m = x.size, obs.m
+    r = ctrl.W.shape[0]
+
+    def unpack(s: Array) -> tuple[Array, Array, Array]:
+        return s[:N], s[N:N + m], s[N + m:].reshape(r, m)
+
+    def rhs(t: float, s: Array) -> Array:
+        xs, zhat, W = unpack(s)
+        Yd = ref(t, n)
+        out = _law(ctrl, t, xs, Yd, obs.estimate(xs, zhat), W)
+        u = stepper.apply(out.v)
+        return np.concatenate((stepper.plant.dynamics(t, xs, u), obs.rate(zhat, xs, _drive_input(obs, out)),
+                               ctrl.weight_rate(W, out).ravel()))
+
+    s = np.concatenate((x, obs.zhat, ctrl.W.ravel()))
+    h = stepper.step
+    for k in range(steps + 1):
+        t = k * T
+        xs, zhat, W = unpack(s)
+        Yd = ref(t, n)
+        dhat = obs.estimate(xs, zhat)
+        out = _law(ctrl, t, xs, Yd, dhat, W)
+        row = _row(t, xs, Yd, out, stepper.apply(out.v), dhat, W)
+        if not np.all(np.isfinite(row)):
+            raise DivergenceError(t, "non-finite control signal")
+        rows.append(row)
+        if k == steps:
+            break
+        for i in range(stepper.substeps):
+            s = rk4_step(rhs, t + i * h, s, h)
+        stepper.check(t + T, s[:N], labels)
+        if not np.all(np.isfinite(s)):
+            raise DivergenceError(t + T, "non-finite observer or weight state")
+    obs.zhat, ctrl.W = unpack(s)[1].copy(), unpack(s)[2].copy()

@@ -1,0 +1,95 @@
+"""The per-sample step functions shared by the simulator and the ROS nodes.
+
+One control sample ``k`` at ``t_k = k T`` runs, in this order:
+
+1. reference:  ``Yd_k = y_d^(0..n)(t_k)``                         (reference_generator)
+2. observer:   ``Dhat_k = zhat_k + K x_n,k``                       (disturbance_observer)
+3. controller: ``u_r,k, v_k`` from ``x_k, Yd_k, Dhat_k, W_k``;
+               ``W_{k+1}`` by the exact ZOH of eq. (51)            (adaptive_fuzzy_controller)
+4. plant:      ``u_k = sat(v_k)`` held; ``x_{k+1}`` by RK4 substeps (plant_simulator)
+5. observer:   on ``x_{k+1}``: ``zhat_{k+1}`` from ``x_k, x_{k+1}, u_r,k``
+               (:meth:`DisturbanceObserver.update`)                 (disturbance_observer)
+
+``dobc-sim --mode sampled`` calls these in one process; the nodes call the same
+functions on the values carried by their messages, so the two cannot drift apart.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .errors import DivergenceError
+from .integrate import rk4_step
+from .plants import Plant
+from .saturation import saturate
+
+Array = NDArray[np.float64]
+
+
+class PlantStepper:
+    """The true plant behind its actuator: ZOH input, RK4 substeps, divergence check.
+
+    Parameters
+    ----------
+    plant : Plant
+    lower, upper : ndarray, shape (m,)
+        Saturation band, eq. (40).
+    step : float
+        RK4 step ``H`` [s].
+    substeps : int
+        ``T / H``.
+    bound : float
+        Divergence bound on ``max |x_i|``.
+    """
+
+    def __init__(self, plant: Plant, lower: Array, upper: Array, step: float, substeps: int, bound: float) -> None:
+        self.plant = plant
+        self.lower = np.asarray(lower, dtype=float)
+        self.upper = np.asarray(upper, dtype=float)
+        self.step = float(step)
+        self.substeps = int(substeps)
+        self.bound = float(bound)
+
+    def set_limits(self, lower: Array, upper: Array) -> None:
+        """Change the actuator band (the "unknown actuator" case); applies from the next sample."""
+        self.lower = np.asarray(lower, dtype=float)
+        self.upper = np.asarray(upper, dtype=float)
+
+    def apply(self, v: Array) -> Array:
+        """Applied input ``u = sat(v)``, eq. (40)."""
+        return saturate(v, self.lower, self.upper)
+
+    def advance(self, t: float, x: Array, u: Array) -> Array:
+        """Integrate from ``t`` over one period with ``u`` held; returns ``x(t + T)``."""
+        f = self.plant.dynamics
+        h = self.step
+        for i in range(self.substeps):
+            x = rk4_step(lambda tt, xx: f(tt, xx, u), t + i * h, x, h)
+        return x
+
+    def check(self, t: float, x: Array, labels: list[str]) -> None:
+        """Raise DivergenceError if ``x`` is non-finite or beyond the bound."""
+        bad = ~np.isfinite(x)
+        if bad.any():
+            raise DivergenceError(t, f"non-finite state {labels[int(np.argmax(bad))]}")
+        big = np.abs(x) > self.bound
+        if big.any():
+            i = int(np.argmax(big))
+            raise DivergenceError(t, f"|{labels[i]}| = {abs(x[i]):.4g} exceeds divergence_bound {self.bound:g}")
+
+
+def build_plant_stepper(values: Mapping[str, Any], plant: Plant) -> PlantStepper:
+    """PlantStepper from parameters."""
+    T = 1.0 / float(values["control_rate"])
+    H = float(values["integration_step"])
+    return PlantStepper(plant, np.asarray(values["saturation_lower"]), np.asarray(values["saturation_upper"]),
+                        H, int(round(T / H)), float(values["divergence_bound"]))
+
+
+def state_labels(n: int, m: int) -> list[str]:
+    """``["x1_1", ..., "x1_m", ..., "xn_m"]``: ``xi_j`` is the (i-1)-th derivative of output j."""
+    return [f"x{i + 1}_{j + 1}" for i in range(n) for j in range(m)]

@@ -1,0 +1,49 @@
+"""ament_python package dobc_ros; also a plain pip-installable distribution.
+
+On a ROS 2 distro, rclpy and the message packages come from the distro, so they
+are not in install_requires. On a machine without a distro, install the ROS 2
+wheels with the ``ros`` extra (Kilted) or ``ros-jazzy`` extra (Jazzy).
+"""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "dobc_ros"
+NODES = ["plant_simulator", "disturbance_observer", "adaptive_fuzzy_controller", "reference_generator"]
+ROS_WHEELS = ["rclpy", "rmw-fastrtps-cpp", "std-msgs", "geometry-msgs", "sensor-msgs", "diagnostic-msgs", "rosgraph-msgs"]
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/launch", glob("launch/*.py")),
+    ],
+    package_data={PACKAGE: ["py.typed"]},
+    python_requires=">=3.10",
+    install_requires=["setuptools", "numpy", "PyYAML", "matplotlib"],
+    extras_require={
+        "ros": [f"ros-{w}" for w in ROS_WHEELS],
+        "ros-jazzy": [f"ros-jazzy-{w}" for w in ROS_WHEELS],
+        "bag": ["rosbags>=0.10", "mcap-ros2-support"],
+        "test": ["pytest", "pytest-timeout", "ruff", "mypy", "types-PyYAML", "rosbags>=0.10", "mcap-ros2-support",
+                 "colcon-common-extensions"],
+    },
+    zip_safe=True,
+    maintainer="dobc_ros developers",
+    maintainer_email="dobc-ros@example.org",
+    description="DOBC adaptive fuzzy tracking control (Chen, Chen & Wu 2014) on ROS 2",
+    license="Apache-2.0",
+    tests_require=["pytest"],
+    entry_points={
+        "console_scripts": [f"{node} = {PACKAGE}.nodes.{node}:main" for node in NODES] + [
+            "dobc-sim = dobc_ros.sim:main",
+            "dobc-launch = dobc_ros.launcher:main",
+            "msg-tools = msg_tools.cli:main",
+        ],
+    },
+)

@@ -1,0 +1,171 @@
+"""Parameter files, validation with the paper's conditions, dobc-sim CLI layers, metrics."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from dobc_ros import sim
+from dobc_ros.core.config import SCHEMA, dump_params, load_params_file, validate
+from dobc_ros.core.errors import ConfigError
+from dobc_ros.core.metrics import compute_metrics
+from dobc_ros.core.records import read_csv
+from dobc_ros.core.simulate import csv_columns
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = sorted((ROOT / "config").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.name)
+def test_shipped_configs_load_and_validate(path):
+    values, _ = validate(load_params_file(path))
+    assert values["n"] * values["m"] == len(values["initial_state"])
+
+
+def test_paper_config_is_the_printed_settings():
+    v, _ = validate(load_params_file(ROOT / "config" / "paper_sec5.yaml"))
+    assert v["observer_gain"] == [200.0] and v["k"] == [200.0] and v["gamma"] == 50.0
+    assert v["beta"] == 0.002 and v["delta"] == 0.05 and v["adaptation_gain"] == [0.01]
+    assert v["initial_state"] == [0.0, 0.1, -0.1, 0.1] and v["initial_disturbance_estimate"] == [0.0, 0.1]
+    assert v["saturation_lower"] == [-2.0, -1.5] and v["saturation_upper"] == [1.8, 1.2]
+
+
+@pytest.mark.parametrize("override,message", [
+    ({"observer_gain": [1.0]}, "K - I > 0"),
+    ({"observer_gain": [300.0, 250.0, 10.0, 300.0]}, "symmetric"),
+    ({"observer_gain": [1.0, 2.0, 3.0]}, "length 1, 2 or 4"),
+    ({"k": [-3.0]}, "Hurwitz"),
+    ({"k": [1.0, 2.0]}, "length n-1"),
+    ({"gamma": 0.5}, "gamma must be > 0.5"),
+    ({"beta": 0.0}, "beta must be > 0"),
+    ({"delta": -1.0}, "delta must be > 0"),
+    ({"adaptation_gain": [0.01, -0.01, 0.01, 0.01, 0.01, 0.01, 0.01]}, "Lambda > 0"),
+    ({"initial_state": [0.0, 0.1, 0.2]}, "initial_state must have length n\\*m = 4"),
+    ({"saturation_lower": [2.0, -1.0], "saturation_upper": [1.0, 1.0]}, "saturation_lower must be <="),
+    ({"integration_step": 0.0003}, "whole number"),
+    ({"gamma": "fast"}, "gamma must be a number"),
+    ({"scheme": "section6"}, "scheme must be one of"),
+    ({"bogus": 1.0}, "unknown parameter 'bogus'"),
+    ({"initial_weights": [0.1, 0.2]}, "r\\*m = 14"),
+])
+def test_validation_names_the_condition(override, message):
+    with pytest.raises(ConfigError, match=message):
+        validate(override)
+
+
+def test_integer_literal_is_a_valid_double():
+    v, _ = validate({"gamma": 60})
+    assert v["gamma"] == 60.0 and isinstance(v["gamma"], float)
+
+
+def test_weak_observer_gain_warns_but_passes():
+    _, warnings = validate({"observer_gain": [1.2]})
+    assert any("K - 1.5 I" in w for w in warnings)
+
+
+def test_dump_then_load_round_trips(tmp_path):
+    v, _ = validate({"gamma": 7.0, "k": [3.0]})
+    p = tmp_path / "p.yaml"
+    p.write_text(dump_params(v))
+    assert load_params_file(p) == v
+
+
+def test_conflicting_sections_are_refused(tmp_path):
+    p = tmp_path / "c.yaml"
+    p.write_text("/**:\n  ros__parameters:\n    gamma: 5.0\nadaptive_fuzzy_controller:\n  ros__parameters:\n    gamma: 6.0\n")
+    with pytest.raises(ConfigError, match="gamma"):
+        load_params_file(p)
+
+
+@pytest.mark.parametrize("text,message", [("[1, 2]", "not a ROS 2 parameters file"), ("a: {b: 1}", "no 'ros__parameters'"),
+                                          ("a: [", "not valid YAML")])
+def test_malformed_files_are_refused(tmp_path, text, message):
+    p = tmp_path / "bad.yaml"
+    p.write_text(text)
+    with pytest.raises(ConfigError, match=message):
+        load_params_file(p)
+
+
+def test_every_parameter_is_documented():
+    for spec in SCHEMA.values():
+        assert spec.description and spec.nodes
+
+
+# ---- CLI layers
+def _cfg(tmp_path, body):
+    p = tmp_path / "cfg.yaml"
+    p.write_text("/**:\n  ros__parameters:\n" + "".join(f"    {line}\n" for line in body))
+    return str(p)
+
+
+def test_command_writes_exact_columns(tmp_path):
+    out = tmp_path / "run.csv"
+    rc = sim.command(str(ROOT / "config" / "paper_sec5.yaml"), "sampled", 0.05, str(out), quiet=True)
+    assert rc == sim.EXIT_OK
+    cols, data = read_csv(out)
+    assert cols == ["t", "x1_1", "x1_2", "x2_1", "x2_2", "yd_1", "yd_2", "e_1", "e_2", "v_1", "v_2", "u_1", "u_2",
+                    "ur_1", "ur_2", "dhat_1", "dhat_2", "w_norm"]
+    assert cols == csv_columns(2, 2)
+    assert data.shape == (51, 18)
+    assert_allclose(data[:, 0], np.arange(51) * 1e-3, atol=1e-15)
+
+
+@pytest.mark.parametrize("body,message", [
+    (["bogus: 3"], "unknown parameter 'bogus'"),
+    (["k: [-5.0]"], "Hurwitz"),
+    (["observer_gain: [0.5]"], "K - I > 0"),
+    (["initial_state: [1.0]"], "initial_state must have length"),
+])
+def test_command_reports_bad_input_in_one_line(tmp_path, capsys, body, message):
+    rc = sim.command(_cfg(tmp_path, body), "sampled", 0.01, str(tmp_path / "o.csv"))
+    err = capsys.readouterr().err
+    assert rc == sim.EXIT_ERROR
+    assert message.replace("\\", "") in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_command_missing_file(tmp_path, capsys):
+    assert sim.command(str(tmp_path / "none.yaml"), "sampled", 1.0, str(tmp_path / "o.csv")) == sim.EXIT_ERROR
+    assert "cannot read config" in capsys.readouterr().err
+
+
+def test_literal_paper_settings_diverge_and_keep_the_csv(tmp_path, capsys):
+    out = tmp_path / "lit.csv"
+    rc = sim.command(str(ROOT / "config" / "paper_sec5.yaml"), "sampled", 5.0, str(out))
+    err = capsys.readouterr().err
+    assert rc == sim.EXIT_DIVERGED
+    assert err.startswith("diverged at t=")
+    _, data = read_csv(out)
+    assert np.all(np.isfinite(data)) and 0.5 < data[-1, 0] < 5.0
+
+
+def test_main_usage_error_exits_2(capsys):
+    with pytest.raises(SystemExit) as exc:
+        sim.main(["--config", "x.yaml", "--mode", "warp"])
+    assert exc.value.code == 2
+
+
+def test_console_script_runs(tmp_path):
+    out = tmp_path / "o.csv"
+    p = subprocess.run([sys.executable, "-m", "dobc_ros.sim", "--config", str(ROOT / "config" / "paper_sec5.yaml"),
+                        "--duration", "0.01", "-o", str(out)], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    assert "completed" in p.stdout and out.exists()
+
+
+# ---- metrics
+def test_metrics_on_known_signals():
+    t = np.linspace(0, 10, 10001)
+    e = np.column_stack((np.full_like(t, 0.5), np.where(t < 5, 1.0, 0.0)))
+    u = np.column_stack((np.full_like(t, 2.0), np.zeros_like(t)))
+    v = np.column_stack((np.where(t < 2.5, 5.0, 0.0), np.zeros_like(t)))
+    m = compute_metrics(t, e, u, v, np.array([-1.0, -1.0]), np.array([1.0, 1.0]), transient=6.0)
+    assert_allclose(m.iae, [5.0, 5.0], rtol=1e-3)
+    assert_allclose(m.ise, [2.5, 5.0], rtol=1e-3)
+    assert_allclose(m.itae[0], 0.5 * 50.0, rtol=1e-6)
+    assert_allclose(m.rms_after, [0.5, 0.0], atol=1e-12)
+    assert_allclose(m.max_after, [0.5, 0.0], atol=1e-12)
+    assert_allclose(m.effort, 40.0, rtol=1e-9)
+    assert_allclose(m.saturated_fraction, [0.25, 0.0], atol=1e-3)
