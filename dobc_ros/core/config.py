@@ -69,6 +69,8 @@ SCHEMA: dict[str, ParamSpec] = {s.name: s for s in [
     _spec("n", "integer", 2, "Plant order n (x_n = y^(n-1)).", ALL, True, low=1, high=10),
     _spec("m", "integer", 2, "Number of outputs / inputs m.", ALL, True, low=1, high=64),
     _spec("control_rate", "double", 1000.0, "Control loop rate; every node samples at it.", ALL, True, low=0.0, high=100000.0, strict_low=True, unit="Hz"),
+    _spec("time_mode", "string", "lockstep", "Node suite only. lockstep: the plant owns /clock and steps when the command for the current sample arrives (deterministic); realtime: every node runs on a wall-clock timer.", ALL, True, choices=("lockstep", "realtime")),
+    _spec("stale_after_periods", "integer", 5, "Node suite, real time: an input older than this many control periods is stale and the node goes to its safe behaviour.", (PLANT, OBSERVER, CONTROLLER), low=1, high=100000),
     # plant simulator
     _spec("initial_state", "double_array", [0.0, 0.1, -0.1, 0.1], "x(0) = [x_1; ...; x_n], length n*m.", (PLANT,), True, unit="state units"),
     _spec("saturation_lower", "double_array", [-2.0, -1.5], "Lower ends of the actuator band, eq. (40) (= -u_i,min), length m. Unknown to the controller.", (PLANT,), unit="input units"),
@@ -76,6 +78,8 @@ SCHEMA: dict[str, ParamSpec] = {s.name: s for s in [
     _spec("integration_step", "double", 0.001, "RK4 step H; the control period must be a whole number of steps.", (PLANT,), True, low=0.0, high=1.0, strict_low=True, unit="s"),
     _spec("uncertainty_gain", "double", 1.0, "Scales the model uncertainty dF(x) in the true plant.", (PLANT,), low=0.0, high=100.0),
     _spec("disturbance_gain", "double", 1.0, "Scales the external disturbance d(x, t) in the true plant.", (PLANT,), low=0.0, high=100.0),
+    _spec("start_after_subscribers", "integer", 3, "Node suite, lockstep: x_0 is published once this many subscribers match the state topic (the 3 nodes, +1 per recorder), and every other loop topic has the recorders too.", (PLANT,), True, low=0, high=100),
+    _spec("stop_time", "double", 0.0, "Node suite: the plant finishes (exit 0) after this much simulated time; 0 runs until stopped.", (PLANT,), True, low=0.0, unit="s"),
     _spec("divergence_bound", "double", 1000.0, "The run stops as diverged when any |x_i| exceeds this.", (PLANT,), low=0.0, strict_low=True, unit="state units"),
     # observer
     _spec("observer_gain", "double_array", [200.0], "Observer gain K: length 1 (K = k I), m (diagonal) or m*m (row-major, symmetric). Theorem 1: K - I > 0.", (OBSERVER,)),
@@ -172,7 +176,7 @@ def dump_params(values: Mapping[str, Any]) -> str:
     if shared:
         doc["/**"] = {"ros__parameters": shared}
     for node in NODES:
-        own = {k: v for k, v in values.items() if SCHEMA[k].nodes == (node,)}
+        own = {k: v for k, v in values.items() if node in SCHEMA[k].nodes and SCHEMA[k].nodes != ALL}
         if own:
             doc[f"/**/{node}"] = {"ros__parameters": own}
     return yaml.safe_dump(doc, sort_keys=False, default_flow_style=None)

@@ -83,7 +83,7 @@ class DisturbanceObserver:
         """``zhat'`` of eq. (16)/(46); shape (m,)."""
         return -self.K @ (self.drive_term(x, drive_input) + zhat + self.K @ self._xn(x))
 
-    def update(self, x: Array, x_next: Array, drive_input: Array) -> None:
+    def update(self, x: Array, x_next: Array, drive_input: Array, periods: int = 1) -> None:
         """Advance one control period, from sample ``x`` to the newly measured ``x_next``.
 
         In terms of the estimate, eq. (46)-(47) read ``Dhat' = K (x_n' - F(x) - b - Dhat)``.
@@ -95,8 +95,16 @@ class DisturbanceObserver:
         and ``zhat_{k+1} = Dhat_{k+1} - K x_n,k+1``. Unlike integrating eq. (46) with
         ``x`` held, this has no O(KT) bias for a constant disturbance, and it is
         stable for any ``K T``. It tends to eq. (46) as ``T -> 0``.
+
+        ``periods > 1`` spans that many control periods (a real-time sample was missed).
         """
         dhat = self.estimate(x)
-        measured = (self._xn(x_next) - self._xn(x)) / self.period - self.drive_term(x, drive_input)
-        dhat_next = self._zoh(dhat, self.K @ measured)
+        span = self.period * periods
+        zoh = self._zoh if periods == 1 else LinearZOH(self.K, span)
+        measured = (self._xn(x_next) - self._xn(x)) / span - self.drive_term(x, drive_input)
+        dhat_next = zoh(dhat, self.K @ measured)
         self.zhat = dhat_next - self.K @ self._xn(x_next)
+
+    def hold(self, x_next: Array, dhat: Array) -> None:
+        """Move to sample ``x_next`` keeping the estimate at ``dhat`` (no drive was available)."""
+        self.zhat = np.asarray(dhat, dtype=float) - self.K @ self._xn(x_next)

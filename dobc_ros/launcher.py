@@ -1,0 +1,238 @@
+"""``dobc-launch``: run the four nodes as separate OS processes, optionally record a bag and plot it.
+
+Layers: :func:`main` (argparse) -> :func:`command` (prints, returns the exit
+code) -> :class:`Launch` (raises :class:`LaunchError`).
+
+Exit codes: 0 the run completed, 1 bad input or a node failed to start,
+2 usage, 3 the plant diverged, 4 a node died during the run (and was not
+respawned), 130 interrupted (Ctrl-C / SIGTERM). No child outlives the launcher:
+children are ended by PID, and on Linux they also get SIGTERM if the launcher
+itself is killed (PR_SET_PDEATHSIG).
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from .core.config import load_params_file, validate
+from .core.errors import DobcError
+from .launch_table import DEFAULT_NAMESPACE, node_table
+
+EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_DIVERGED, EXIT_NODE_DIED, EXIT_INTERRUPTED = 0, 1, 2, 3, 4, 130
+RECORDER = "recorder"
+
+
+class LaunchError(DobcError):
+    """The run could not be started or a node failed."""
+
+
+def _die_with_parent() -> None:  # pragma: no cover - runs in the child
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+
+
+class Launch:
+    """A set of child processes: the four nodes and, optionally, a bag recorder.
+
+    Parameters
+    ----------
+    config : str
+        ROS 2 parameters file, passed to every node with ``--params-file``.
+    mode : {"lockstep", "realtime"}
+    duration : float
+        Simulated seconds; the plant stops there.
+    record : str or None
+        Bag folder to record every topic into.
+    domain_id : int or None
+        ROS_DOMAIN_ID for the children (default: inherit).
+    network : bool
+        Allow DDS discovery beyond localhost (default: localhost only).
+    respawn : bool
+        Restart a node that dies instead of ending the run.
+    """
+
+    def __init__(self, config: str, mode: str, duration: float, record: str | None = None,
+                 domain_id: int | None = None, network: bool = False, respawn: bool = False,
+                 namespace: str = DEFAULT_NAMESPACE, logdir: str | None = None) -> None:
+        self.config = str(Path(config).resolve())
+        self.mode = mode
+        self.duration = duration
+        self.record = record
+        self.respawn = respawn
+        self.namespace = namespace
+        self.env = dict(os.environ)
+        if not network:
+            self.env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        if domain_id is not None:
+            self.env["ROS_DOMAIN_ID"] = str(domain_id)
+        self.env["PYTHONUNBUFFERED"] = "1"
+        self.logdir = Path(logdir) if logdir else None
+        self.procs: dict[str, subprocess.Popen[bytes]] = {}
+        self.respawns: dict[str, int] = {}
+        self.entries = {e.name: e for e in node_table(mode, duration, recorders=1 if record else 0)}
+
+    def _cmd(self, name: str) -> list[str]:
+        # The launcher's own values go in a second params file keyed by the node's full name: rcl lets a
+        # node-specific key of the user's file beat `-p` (a wildcard), but not an exact key given later.
+        return [sys.executable, "-m", f"dobc_ros.nodes.{name}", "--ros-args", "-r", f"__ns:={self.namespace}",
+                "--params-file", self.config, "--params-file", str(self._overrides)]
+
+    def _write_overrides(self) -> None:
+        import yaml
+
+        ns = self.namespace.rstrip("/")
+        doc = {f"{ns}/{name}": {"ros__parameters": dict(e.parameters)} for name, e in self.entries.items()}
+        fd, path = tempfile.mkstemp(prefix="dobc-launch-", suffix=".yaml")
+        with os.fdopen(fd, "w") as fh:
+            yaml.safe_dump(doc, fh)
+        self._overrides = Path(path)
+
+    def _spawn(self, name: str, cmd: list[str]) -> None:
+        out = open(self.logdir / f"{name}.log", "ab") if self.logdir else None
+        self.procs[name] = subprocess.Popen(cmd, env=self.env, stdout=out, stderr=subprocess.STDOUT if out else None,
+                                            preexec_fn=_die_with_parent)
+
+    def start(self) -> None:
+        """Start the recorder (if any), then the four nodes."""
+        if self.logdir:
+            self.logdir.mkdir(parents=True, exist_ok=True)
+        self._write_overrides()
+        if self.record:
+            if Path(self.record).exists():
+                raise LaunchError(f"bag {self.record} exists already, not overwriting")
+            self._spawn(RECORDER, [sys.executable, "-m", "msg_tools.cli", "bag", "record", "-o", self.record, "-a"])
+        for name in self.entries:
+            self._spawn(name, self._cmd(name))
+
+    def wait(self, timeout: float) -> int:
+        """Supervise until the plant exits; returns the exit code of the run."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            plant = self.procs["plant_simulator"].poll()
+            if plant is not None:
+                return {0: EXIT_OK, 3: EXIT_DIVERGED}.get(plant, EXIT_NODE_DIED if plant != 1 else EXIT_ERROR)
+            for name, p in list(self.procs.items()):
+                code = p.poll()
+                if code is None or name == "plant_simulator":
+                    continue
+                if code == 1 and name != RECORDER:
+                    raise LaunchError(f"{name} exited with code 1 (bad parameters?)" + self._log_tail(name))
+                if self.respawn and name != RECORDER:
+                    self.respawns[name] = self.respawns.get(name, 0) + 1
+                    print(f"dobc-launch: {name} died (code {code}); respawning", file=sys.stderr)
+                    self._spawn(name, self._cmd(name))
+                    continue
+                print(f"dobc-launch: {name} died (code {code}); ending the run", file=sys.stderr)
+                return EXIT_NODE_DIED
+            time.sleep(0.05)
+        raise LaunchError(f"the run did not finish within {timeout:g} s of wall time")
+
+    def _log_tail(self, name: str) -> str:
+        if not self.logdir:
+            return ""
+        lines = (self.logdir / f"{name}.log").read_text(errors="replace").strip().splitlines()
+        return (": " + lines[-1]) if lines else ""
+
+    def stop(self, grace: float = 5.0) -> None:
+        """End every child by PID: SIGINT, then SIGKILL after ``grace`` seconds. The recorder goes last."""
+        order = [n for n in self.procs if n != RECORDER] + ([RECORDER] if RECORDER in self.procs else [])
+        for name in order:
+            p = self.procs[name]
+            if p.poll() is None:
+                if name == RECORDER:
+                    time.sleep(0.5)  # let the last messages arrive
+                p.send_signal(signal.SIGINT)
+            try:
+                p.wait(grace)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait(grace)
+        if getattr(self, "_overrides", None):
+            self._overrides.unlink(missing_ok=True)
+
+
+def _post(cmd: list[str], env: dict[str, str]) -> None:
+    p = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    if p.returncode != 0:
+        raise LaunchError(p.stderr.strip().splitlines()[-1] if p.stderr.strip() else f"{' '.join(cmd)} failed")
+    if p.stdout.strip():
+        print(p.stdout.strip())
+
+
+def command(config: str, mode: str, duration: float, record: str | None = None, plots: str | None = None,
+            csv: str | None = None, domain_id: int | None = None, network: bool = False, respawn: bool = False,
+            timeout: float | None = None, logdir: str | None = None) -> int:
+    """Run the node suite; print errors as one line; return the exit code."""
+    try:
+        if not duration > 0:
+            raise LaunchError(f"--duration must be > 0, got {duration}")
+        validate(load_params_file(config))
+        tmp = None
+        if (plots or csv) and not record:
+            tmp = tempfile.mkdtemp(prefix="dobc-bag-")
+            record = str(Path(tmp) / "bag")
+        launch = Launch(config, mode, duration, record, domain_id, network, respawn, logdir=logdir)
+        limit = timeout if timeout is not None else 60.0 + (30.0 if mode == "lockstep" else 2.0) * duration
+        code = EXIT_INTERRUPTED
+
+        def on_term(signum: int, frame: object) -> None:
+            raise KeyboardInterrupt
+
+        previous = signal.signal(signal.SIGTERM, on_term)
+        try:
+            launch.start()
+            code = launch.wait(limit)
+        except KeyboardInterrupt:
+            code = EXIT_INTERRUPTED
+        finally:
+            launch.stop()
+            signal.signal(signal.SIGTERM, previous)
+        outcome = {EXIT_OK: "completed", EXIT_DIVERGED: "diverged", EXIT_INTERRUPTED: "interrupted"}.get(code, "failed")
+        print(f"dobc-launch: run {outcome} ({mode}, {duration:g} s){' -> ' + record if record and not tmp else ''}")
+        if record and code in (EXIT_OK, EXIT_DIVERGED):
+            if csv:
+                _post([sys.executable, "-m", "msg_tools.cli", "bag", "export", record, "-o", csv], launch.env)
+            if plots:
+                _post([sys.executable, "-m", "msg_tools.cli", "bag", "plot", record, "-o", plots, "--config", config], launch.env)
+        return code
+    except DobcError as exc:
+        print(f"dobc-launch: error: {exc}", file=sys.stderr)
+        return EXIT_ERROR
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="dobc-launch", description="Run the four dobc_ros nodes as separate processes.")
+    p.add_argument("--config", required=True, help="ROS 2 parameters YAML file")
+    p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
+    p.add_argument("--duration", type=float, default=25.0, help="simulated seconds (default 25)")
+    p.add_argument("--record", metavar="BAG", help="record every topic into this rosbag2 (MCAP) folder")
+    p.add_argument("--plots", metavar="DIR", help="after the run, write Figures 1-6 and metrics.md from the bag")
+    p.add_argument("--csv", metavar="FILE", help="after the run, export the bag to dobc-sim's CSV columns")
+    p.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID for the nodes (default: inherited)")
+    p.add_argument("--network", action="store_true", help="allow DDS discovery beyond localhost (default: localhost only)")
+    p.add_argument("--respawn", action="store_true", help="restart a node that dies instead of ending the run")
+    p.add_argument("--timeout", type=float, help="wall-clock limit [s] (default 60 + 30 x duration in lockstep)")
+    p.add_argument("--log-dir", help="write each node's output to DIR/<node>.log")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Console entry point."""
+    a = parser().parse_args(argv)
+    return command(a.config, a.mode, a.duration, a.record, a.plots, a.csv, a.domain_id, a.network, a.respawn,
+                   a.timeout, a.log_dir)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

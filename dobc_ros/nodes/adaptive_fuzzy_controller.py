@@ -1,0 +1,186 @@
+"""adaptive_fuzzy_controller: the Section 5 (or Section 4) adaptive fuzzy tracking controller.
+
+Subscribes ``state`` (x), ``reference`` (y_d and its derivatives) and
+``disturbance_estimate`` (Dhat). Publishes ``virtual_control`` (u_r, eq. 48),
+``command`` (v, eq. 41 or 30), ``tracking_error`` (e, e_s) and
+``fuzzy_weights`` (||W||_F, W), all stamped with the state sample they answer.
+The law and the weight update are
+:class:`dobc_ros.core.controller.AdaptiveFuzzyController`, the same code
+``dobc-sim --mode sampled`` runs.
+
+Lockstep: computes sample k once x_k, y_d(t_k) and Dhat_k (all stamped t_k)
+are in. Real time: a steady-clock timer uses the newest inputs. Safe
+behaviour: with no new state for ``stale_after_periods`` it stops commanding
+(the plant then applies zero input); with a stale or missing Dhat it uses
+Dhat = 0 and reports it; with a stale reference it holds the newest one.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.clock import Clock, ClockType
+from sensor_msgs.msg import JointState
+
+from dobc_ros.core.build import build_controller, controller_gains, period
+from dobc_ros.core.config import CONTROLLER, n_rules
+from dobc_ros.core.errors import SingularGainError
+from dobc_ros.nodes.common import (
+    LOOP_QOS,
+    TOPIC_COMMAND,
+    TOPIC_DISTURBANCE,
+    TOPIC_ERROR,
+    TOPIC_REFERENCE,
+    TOPIC_STATE,
+    TOPIC_VIRTUAL,
+    TOPIC_WEIGHTS,
+    DobcNode,
+    LoopTiming,
+    run_node,
+)
+from msg_tools.convert import MessageError, from_msg, reference_labels, state_labels, to_msg, tracking_error_labels, vector_labels, weight_labels
+
+GAIN_PARAMS = ("k", "gamma", "beta", "adaptation_gain", "delta")
+
+
+class AdaptiveFuzzyControllerNode(DobcNode):
+    """The controller node; see the module docstring."""
+
+    def __init__(self) -> None:
+        super().__init__(CONTROLLER)
+        v = self.values
+        self.n, self.m = int(v["n"]), int(v["m"])
+        self.T = period(v)
+        self.ctrl = build_controller(v)
+        self.lockstep = v["time_mode"] == "lockstep"
+        self.labels = {
+            TOPIC_STATE: state_labels(self.n, self.m), TOPIC_REFERENCE: reference_labels(self.n, self.m),
+            TOPIC_DISTURBANCE: vector_labels("dhat", self.m),
+        }
+        self.out_labels = dict(ur=vector_labels("ur", self.m), v=vector_labels("v", self.m),
+                               err=tracking_error_labels(self.m), w=weight_labels(n_rules(v), self.m))
+        self.pubs = {name: self.create_publisher(JointState, name, LOOP_QOS)
+                     for name in (TOPIC_VIRTUAL, TOPIC_COMMAND, TOPIC_ERROR, TOPIC_WEIGHTS)}
+        self.inbox: dict[str, dict[int, np.ndarray]] = {TOPIC_STATE: {}, TOPIC_REFERENCE: {}, TOPIC_DISTURBANCE: {}}
+        self.latest: dict[str, tuple[int, np.ndarray, float]] = {}
+        for topic in self.inbox:
+            self.create_subscription(JointState, topic, lambda msg, tp=topic: self.on_input(tp, msg), LOOP_QOS)
+        self.last_stamp = -1
+        self.last_msgs: list[tuple[str, JointState]] = []
+        self.timing = LoopTiming(self.T)
+        if not self.lockstep:
+            self.create_timer(self.T, self.realtime_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    @property
+    def needs_observer(self) -> bool:
+        return bool(self.values["use_observer"])
+
+    # ------------------------------------------------------------ the step
+    def compute(self, s: int, x: np.ndarray, Yd: np.ndarray, dhat: np.ndarray) -> None:
+        """One control step for sample ``s``: queued parameters, law, publish, weight update."""
+        changes = self.take_parameter_changes()
+        if any(name in changes for name in GAIN_PARAMS):
+            self.ctrl.set_gains(controller_gains(self.values))
+        if "use_observer" in changes:
+            self.ctrl.use_observer = bool(self.values["use_observer"])
+        try:
+            out = self.ctrl.law(x, Yd, dhat)
+        except SingularGainError as exc:
+            self.set_status(DiagnosticStatus.ERROR, str(exc))
+            self.finish(3)
+            return
+        if not (np.all(np.isfinite(out.v)) and np.all(np.isfinite(out.ur))):
+            self.set_status(DiagnosticStatus.ERROR, "non-finite control output: not published")
+            return
+        W = self.ctrl.W
+        msgs = [
+            (TOPIC_VIRTUAL, to_msg(JointState(), out.ur, self.out_labels["ur"], s)),  # first: the observer needs it
+            (TOPIC_COMMAND, to_msg(JointState(), out.v, self.out_labels["v"], s)),
+            (TOPIC_ERROR, to_msg(JointState(), np.concatenate((out.signals.E[0], out.signals.es)), self.out_labels["err"], s)),
+            (TOPIC_WEIGHTS, to_msg(JointState(), np.concatenate(([np.linalg.norm(W)], W.ravel())), self.out_labels["w"], s)),
+        ]
+        for topic, msg in msgs:
+            self.pubs[topic].publish(msg)
+        self.last_msgs = msgs
+        self.ctrl.update_weights(out)
+        self.last_stamp = s
+
+    # ------------------------------------------------------------ inputs
+    def on_input(self, topic: str, msg: JointState) -> None:
+        try:
+            s, vals = from_msg(msg, self.labels[topic])
+        except MessageError as exc:
+            self.reject(topic, str(exc))
+            return
+        if topic == TOPIC_REFERENCE:
+            vals = vals.reshape(self.n + 1, self.m)
+        if not self.lockstep:
+            prev = self.latest.get(topic)
+            if prev is not None and s < prev[0]:
+                self.reject(topic, f"stamp {s} ns goes backwards (newest {prev[0]} ns)")
+                return
+            self.latest[topic] = (s, vals, time.monotonic())
+            return
+        if s <= self.last_stamp:
+            if s == self.last_stamp and topic == TOPIC_STATE:
+                for tp, m in self.last_msgs:
+                    self.pubs[tp].publish(m)  # a re-sent state: repeat our answer
+            return
+        box = self.inbox[topic]
+        box[s] = vals
+        if len(box) > 64:
+            for key in sorted(box)[:32]:
+                del box[key]
+        self.try_compute(s)
+
+    def try_compute(self, s: int) -> None:
+        x = self.inbox[TOPIC_STATE].get(s)
+        Yd = self.inbox[TOPIC_REFERENCE].get(s)
+        dhat = self.inbox[TOPIC_DISTURBANCE].get(s)
+        if x is None or Yd is None or (dhat is None and self.needs_observer):
+            return
+        for box in self.inbox.values():
+            for key in [k for k in box if k <= s]:
+                del box[key]
+        self.compute(s, x, Yd, dhat if dhat is not None else np.zeros(self.m))
+
+    # ------------------------------------------------------------ real time
+    def realtime_tick(self) -> None:
+        self.timing.tick()
+        now = time.monotonic()
+        limit = int(self.values["stale_after_periods"]) * self.T
+        st, ref, dh = (self.latest.get(t) for t in (TOPIC_STATE, TOPIC_REFERENCE, TOPIC_DISTURBANCE))
+        for name, item in (("state", st), ("reference", ref), ("dhat", dh)):
+            if item is not None:
+                self.timing.ages[name] = now - item[2]
+        if st is None or ref is None:
+            return
+        if now - st[2] > limit:
+            self.set_status(DiagnosticStatus.ERROR, f"no state for more than {self.values['stale_after_periods']} periods: not commanding")
+            return
+        if st[0] <= self.last_stamp:
+            return  # no new sample this tick
+        problems = []
+        dhat = np.zeros(self.m)
+        if self.needs_observer:
+            if dh is None or now - dh[2] > limit:
+                problems.append("disturbance estimate stale or missing: using Dhat = 0")
+            else:
+                dhat = dh[1]
+        if now - ref[2] > limit:
+            problems.append("reference stale: holding the newest")
+        self.set_status(DiagnosticStatus.WARN if problems else DiagnosticStatus.OK, "; ".join(problems) or "ok")
+        self.compute(st[0], st[1], ref[1], dhat)
+        if self.timing.ticks % 100 == 0:
+            self.diag_values.update(self.timing.summary())
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console entry point: ``ros2 run dobc_ros adaptive_fuzzy_controller``."""
+    return run_node(AdaptiveFuzzyControllerNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

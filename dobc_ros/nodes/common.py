@@ -1,0 +1,335 @@
+"""ROS 2 glue shared by the four nodes: topics, QoS, parameters, diagnostics, timing.
+
+Nothing here computes control: the nodes call :mod:`dobc_ros.core` for that.
+
+Parameters follow three rules:
+
+* declared from :data:`dobc_ros.core.config.SCHEMA` with descriptors
+  (description, range, read_only for structural ones);
+* validated in a callback registered *before* the declarations, so a value
+  given at launch is checked like a value set during the run, with the paper's
+  conditions (``K - I > 0``, ``gamma > 0.5``, Hurwitz ``k`` ...);
+* an accepted change is only queued; the control step takes the queued
+  snapshot at its start (:meth:`DobcNode.take_parameter_changes`, the
+  is_old/try_get pattern of ros2_control) and applies it there.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
+
+from dobc_ros.core.config import SCHEMA, ParamSpec, check_scalar, coerce, cross_check, defaults, specs_for
+from dobc_ros.core.errors import ConfigError
+
+#: every loop topic: reliable + keep-last, deep enough that echo and bag recording see every message
+LOOP_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100,
+                      durability=DurabilityPolicy.VOLATILE)
+#: /clock: reliable publisher, compatible with rclpy's best-effort TimeSource subscription
+CLOCK_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10)
+#: /diagnostics: the usual reliable keep-last-10
+DIAGNOSTICS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10)
+
+TOPIC_REFERENCE = "reference"
+TOPIC_STATE = "state"
+TOPIC_DISTURBANCE = "disturbance_estimate"
+TOPIC_VIRTUAL = "virtual_control"
+TOPIC_COMMAND = "command"
+TOPIC_APPLIED = "applied_input"
+TOPIC_ERROR = "tracking_error"
+TOPIC_WEIGHTS = "fuzzy_weights"
+LOOP_TOPICS = (TOPIC_REFERENCE, TOPIC_STATE, TOPIC_DISTURBANCE, TOPIC_VIRTUAL, TOPIC_COMMAND, TOPIC_APPLIED, TOPIC_ERROR,
+               TOPIC_WEIGHTS)
+TOPIC_CLOCK = "/clock"
+TOPIC_DIAGNOSTICS = "/diagnostics"
+
+DEFAULT_NAMESPACE = "/dobc"
+
+_KIND_TO_TYPE = {
+    "double": ParameterType.PARAMETER_DOUBLE,
+    "integer": ParameterType.PARAMETER_INTEGER,
+    "string": ParameterType.PARAMETER_STRING,
+    "bool": ParameterType.PARAMETER_BOOL,
+    "double_array": ParameterType.PARAMETER_DOUBLE_ARRAY,
+}
+_BIG = sys.float_info.max
+
+
+def descriptor_for(spec: ParamSpec) -> ParameterDescriptor:
+    """A ParameterDescriptor from a schema entry (description, type, range, read_only)."""
+    unit = f" [{spec.unit}]" if spec.unit else ""
+    d = ParameterDescriptor(name=spec.name, type=_KIND_TO_TYPE[spec.kind], description=spec.description + unit,
+                            read_only=spec.read_only)
+    if spec.choices:
+        d.additional_constraints = "one of: " + ", ".join(spec.choices)
+    lo = spec.low if np.isfinite(spec.low) else -_BIG
+    hi = spec.high if np.isfinite(spec.high) else _BIG
+    if spec.kind == "double" and (np.isfinite(spec.low) or np.isfinite(spec.high)):
+        d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
+        if spec.strict_low:
+            d.additional_constraints = f"> {spec.low:g}"
+    elif spec.kind == "integer":
+        d.integer_range = [IntegerRange(from_value=int(max(lo, -2**62)), to_value=int(min(hi, 2**62)), step=1)]
+    elif spec.kind == "double_array" and (np.isfinite(spec.low) or np.isfinite(spec.high)):
+        d.additional_constraints = f"every element {'>' if spec.strict_low else '>='} {spec.low:g}"
+    return d
+
+
+def _value_of(p: Parameter) -> Any:
+    v = p.value
+    if isinstance(v, (list, tuple)) or (hasattr(v, "tolist") and not isinstance(v, (str, bytes))):
+        return list(v)
+    return v
+
+
+class RateLimitedLogger:
+    """At most one log line per second per cause."""
+
+    def __init__(self, logger: Any, interval: float = 1.0) -> None:
+        self._logger = logger
+        self._interval = interval
+        self._last: dict[str, float] = {}
+        self.suppressed: dict[str, int] = {}
+
+    def warn(self, cause: str, text: str) -> None:
+        now = time.monotonic()
+        if now - self._last.get(cause, -1e9) >= self._interval:
+            extra = self.suppressed.pop(cause, 0)
+            self._logger.warning(text + (f" ({extra} more suppressed)" if extra else ""))
+            self._last[cause] = now
+        else:
+            self.suppressed[cause] = self.suppressed.get(cause, 0) + 1
+
+
+class LoopTiming:
+    """Period jitter, deadline misses and input age of a timer-driven loop (steady clock)."""
+
+    def __init__(self, period: float, window: int = 5000) -> None:
+        self.period = period
+        self.ticks = 0
+        self.misses = 0
+        self._last: float | None = None
+        self.jitter: deque[float] = deque(maxlen=window)
+        self.ages: dict[str, float] = {}
+
+    def tick(self) -> None:
+        now = time.monotonic()
+        if self._last is not None:
+            dt = now - self._last
+            self.jitter.append(dt - self.period)
+            if dt > 1.5 * self.period:
+                self.misses += int(round(dt / self.period)) - 1
+        self._last = now
+        self.ticks += 1
+
+    def summary(self) -> dict[str, str]:
+        out = {"ticks": str(self.ticks), "deadline_misses": str(self.misses)}
+        if self.jitter:
+            a = np.abs(np.asarray(self.jitter))
+            out.update(jitter_p50_us=f"{1e6 * np.percentile(a, 50):.1f}", jitter_p99_us=f"{1e6 * np.percentile(a, 99):.1f}",
+                       jitter_max_us=f"{1e6 * a.max():.1f}")
+        for name, age in self.ages.items():
+            out[f"age_{name}_ms"] = f"{1e3 * age:.3f}"
+        return out
+
+
+class DobcNode(Node):
+    """Base class: schema parameters with validation and snapshots, diagnostics, rejection counters."""
+
+    def __init__(self, role: str, **kwargs: Any) -> None:
+        super().__init__(role, **kwargs)
+        self.role = role
+        self._specs = {s.name: s for s in specs_for(role)}
+        self._lock = threading.Lock()
+        self._pending: dict[str, Any] = {}
+        self.rejected: dict[str, int] = {}
+        self.diag_values: dict[str, str] = {}
+        self.diag_level = DiagnosticStatus.OK
+        self.diag_message = "ok"
+        self.ratelog = RateLimitedLogger(self.get_logger())
+        self._declaring = True
+        self.values: dict[str, Any] = defaults()
+        self.add_pre_set_parameters_callback(self._coerce_numbers)
+        self.add_on_set_parameters_callback(self._on_set_parameters)  # registered before the declarations
+        self._declare_all()
+        self._declaring = False
+        try:
+            for w in cross_check(self.values, self._specs):
+                self.get_logger().warning(w)
+        except ConfigError as exc:
+            raise ConfigError(f"{self.get_fully_qualified_name()}: {exc}") from None
+        self._diag_pub = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, DIAGNOSTICS_QOS)
+        self._diag_timer = self.create_timer(1.0, self.publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.finished: Future = Future()
+
+    def finish(self, code: int) -> None:
+        """Stop spinning; the process exits with ``code``."""
+        if not self.finished.done():
+            self.finished.set_result(code)
+
+    # ---------------------------------------------------------------- parameters
+    def _declare_all(self) -> None:
+        overrides = getattr(self, "_parameter_overrides", {})  # rclpy keeps --params-file values here
+        for name, spec in self._specs.items():
+            default = self.values[name]
+            override = overrides.get(name)
+            ignore = False
+            if override is not None and spec.kind in ("double", "double_array"):
+                # a params file that writes `gamma: 60` or `k: [200]` means a double: accept it, as dobc-sim does
+                try:
+                    default = coerce(spec, _value_of(override))
+                    ignore = True
+                except ConfigError:
+                    pass
+            p = self.declare_parameter(name, default, descriptor_for(spec), ignore_override=ignore)
+            self.values[name] = coerce(spec, _value_of(p))
+
+    def _coerce_numbers(self, params: list[Parameter]) -> list[Parameter]:
+        """pre-set: an integer literal for a double parameter (``param set gamma 60``) becomes a double."""
+        out = []
+        for p in params:
+            spec = self._specs.get(p.name)
+            if spec is not None and spec.kind in ("double", "double_array") and p.type_ in (
+                    Parameter.Type.INTEGER, Parameter.Type.INTEGER_ARRAY):
+                try:
+                    p = Parameter(p.name, Parameter.Type.DOUBLE if spec.kind == "double" else Parameter.Type.DOUBLE_ARRAY,
+                                  coerce(spec, _value_of(p)))
+                except ConfigError:
+                    pass
+            out.append(p)
+        return out
+
+    def _on_set_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        try:
+            changes: dict[str, Any] = {}
+            for p in params:
+                spec = self._specs.get(p.name)
+                if spec is None:
+                    if SCHEMA.get(p.name) is not None:
+                        raise ConfigError(f"{p.name} belongs to {', '.join(SCHEMA[p.name].nodes)}, not {self.role}")
+                    continue  # not ours (e.g. use_sim_time): leave it to rclpy
+                if spec.read_only and not self._declaring:
+                    raise ConfigError(f"{p.name} is read-only (structural); restart the node to change it")
+                value = coerce(spec, _value_of(p))
+                check_scalar(spec, value)
+                changes[p.name] = value
+            if not changes:
+                return SetParametersResult(successful=True)
+            if self._declaring:
+                self.values.update(changes)
+                return SetParametersResult(successful=True)
+            with self._lock:
+                proposed = dict(self.values) | self._pending | changes
+                warnings = cross_check(proposed, self._specs)
+                self._pending.update(changes)
+            for w in warnings:
+                self.get_logger().warning(w)
+            return SetParametersResult(successful=True)
+        except ConfigError as exc:
+            self.get_logger().warning(f"parameter change refused: {exc}")
+            return SetParametersResult(successful=False, reason=str(exc))
+
+    def take_parameter_changes(self) -> dict[str, Any]:
+        """Accepted changes since the last call (empty if none); ``self.values`` is updated."""
+        with self._lock:
+            if not self._pending:
+                return {}
+            changes, self._pending = self._pending, {}
+            old = {k: self.values[k] for k in changes}
+            self.values.update(changes)
+        for k, v in changes.items():
+            self.get_logger().info(f"parameter {k}: {old[k]} -> {v} (applied at this step)")
+        return changes
+
+    # ---------------------------------------------------------------- input checks & diagnostics
+    def reject(self, topic: str, why: str) -> None:
+        """Count and (rate-limited) log a refused message."""
+        key = f"{topic}: {why.split(':')[0]}"
+        self.rejected[key] = self.rejected.get(key, 0) + 1
+        self.ratelog.warn(key, f"rejected message on {topic}: {why}")
+
+    def set_status(self, level: bytes, message: str) -> None:
+        """Set the diagnostic level and message (logged when it changes)."""
+        if message != self.diag_message:
+            if level == DiagnosticStatus.OK:
+                self.get_logger().info(f"status: {message}")
+            elif level == DiagnosticStatus.WARN:
+                self.get_logger().warning(f"status: {message}")
+            else:
+                self.get_logger().error(f"status: {message}")
+        self.diag_level, self.diag_message = level, message
+
+    def publish_diagnostics(self) -> None:
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        st = DiagnosticStatus(level=self.diag_level, name=self.get_fully_qualified_name(), message=self.diag_message,
+                              hardware_id="dobc_ros")
+        values = dict(self.diag_values)
+        values.update({f"rejected[{k}]": str(v) for k, v in self.rejected.items()})
+        st.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        arr.status = [st]
+        self._diag_pub.publish(arr)
+
+
+EXIT_SOFTWARE = 70  # an unexpected exception in a node (BSD sysexits EX_SOFTWARE)
+
+
+def make_executor() -> Any:
+    """The executor: SingleThreadedExecutor, or rclpy's EventsExecutor with ``DOBC_EXECUTOR=events``."""
+    import os
+
+    if os.environ.get("DOBC_EXECUTOR", "single") == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor()
+    return rclpy.executors.SingleThreadedExecutor()
+
+
+def run_node(factory: Callable[[], DobcNode], args: list[str] | None = None) -> int:
+    """Create the node and spin it until it finishes or is shut down.
+
+    Returns the exit code: 0 finished or interrupted, 1 bad parameters, 3 diverged, 70 internal error.
+    """
+    rclpy.init(args=args)
+    node: DobcNode | None = None
+    code = 0
+    try:
+        node = factory()
+        executor = make_executor()
+        executor.add_node(node)
+        executor.spin_until_future_complete(node.finished)
+        code = node.finished.result() or 0 if node.finished.done() else 0
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        code = 1
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        code = 0
+    except Exception:  # noqa: BLE001 - a bug: say so with the traceback and a distinct exit code
+        import traceback
+
+        traceback.print_exc()
+        code = EXIT_SOFTWARE
+    finally:
+        if node is not None:
+            try:
+                node.publish_diagnostics()
+            except Exception:  # noqa: BLE001 - the context may already be invalid at shutdown
+                pass
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code

@@ -1,0 +1,111 @@
+"""numpy <-> message conversions for every dobc_ros topic.
+
+Every loop topic carries a ``sensor_msgs/msg/JointState``:
+
+* ``header.stamp`` is the stamp of the state sample the values belong to
+  (simulation time in lockstep, ROS time in real time), so signals pair up,
+  staleness shows and bags align;
+* ``name`` labels every component (``x1_2``, ``dhat_1``, ``yd2_1``, ...), so
+  ``echo`` output names them and a consumer can check the layout;
+* ``position`` holds the float64 values, any length (any ``n`` and ``m``).
+
+JointState is the one message in ROS 2's common_interfaces that has a stamp,
+per-element names and a variable-length float64 array; std_msgs'
+``Float64MultiArray`` has no header, and geometry_msgs' stamped types are fixed
+3-vectors. ``velocity`` and ``effort`` stay empty.
+
+Malformed messages raise :class:`MessageError` with the reason.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+#: values whose magnitude exceeds this are refused as absurd (they would overflow the math)
+MAGNITUDE_LIMIT = 1e12
+
+
+class MessageError(ValueError):
+    """A message that cannot be used: wrong size, wrong labels, non-finite or absurd values."""
+
+
+# ------------------------------------------------------------------ labels per topic
+
+def state_labels(n: int, m: int) -> list[str]:
+    """``xi_j``: the (i-1)-th derivative of output j."""
+    return [f"x{i + 1}_{j + 1}" for i in range(n) for j in range(m)]
+
+
+def vector_labels(prefix: str, m: int) -> list[str]:
+    """``prefix_1 .. prefix_m``."""
+    return [f"{prefix}_{j + 1}" for j in range(m)]
+
+
+def reference_labels(n: int, m: int) -> list[str]:
+    """``ydk_j``: the k-th derivative (k = 0..n) of the reference of output j."""
+    return [f"yd{k}_{j + 1}" for k in range(n + 1) for j in range(m)]
+
+
+def tracking_error_labels(m: int) -> list[str]:
+    """``e_j`` then ``es_j``."""
+    return vector_labels("e", m) + vector_labels("es", m)
+
+
+def weight_labels(r: int, m: int) -> list[str]:
+    """``w_norm`` then ``W<rule>_<output>`` row-major."""
+    return ["w_norm"] + [f"W{i + 1}_{j + 1}" for i in range(r) for j in range(m)]
+
+
+# ------------------------------------------------------------------ stamps
+
+def stamp_to_ns(stamp: Any) -> int:
+    """``builtin_interfaces/Time`` -> integer nanoseconds."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def ns_to_stamp(ns: int, stamp: Any) -> Any:
+    """Fill a ``builtin_interfaces/Time`` from integer nanoseconds (>= 0) and return it."""
+    stamp.sec, stamp.nanosec = divmod(int(ns), 1_000_000_000)
+    return stamp
+
+
+# ------------------------------------------------------------------ conversions
+
+def to_msg(msg: Any, values: Array, labels: Sequence[str], stamp_ns: int) -> Any:
+    """Fill a JointState ``msg`` with ``values`` (shape (k,)), ``labels`` and the stamp; return it."""
+    ns_to_stamp(stamp_ns, msg.header.stamp)
+    msg.name = list(labels)
+    msg.position = np.asarray(values, dtype=float).ravel().tolist()
+    return msg
+
+
+def from_msg(msg: Any, labels: Sequence[str]) -> tuple[int, Array]:
+    """Check and unpack a JointState: returns ``(stamp_ns, values)``.
+
+    Raises
+    ------
+    MessageError
+        Empty, wrong size, labels missing or not matching ``labels``, or values
+        non-finite or above :data:`MAGNITUDE_LIMIT` in magnitude.
+    """
+    values = np.asarray(msg.position, dtype=float)
+    if values.size == 0:
+        raise MessageError("empty message")
+    if values.size != len(labels):
+        raise MessageError(f"wrong size: {values.size} values, expected {len(labels)}")
+    names = list(msg.name)
+    if names != list(labels):
+        if not names:
+            raise MessageError("missing labels")
+        raise MessageError(f"labels {names[:4]}... do not match the expected {list(labels)[:4]}...")
+    if not np.all(np.isfinite(values)):
+        raise MessageError("non-finite value")
+    if np.any(np.abs(values) > MAGNITUDE_LIMIT):
+        raise MessageError(f"absurd magnitude {float(np.max(np.abs(values))):.3g} > {MAGNITUDE_LIMIT:g}")
+    return stamp_to_ns(msg.header.stamp), values

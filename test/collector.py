@@ -1,0 +1,56 @@
+"""A small in-test subscriber that collects every loop topic into dobc-sim's CSV columns.
+
+Run as ``python test/collector.py OUT.csv SECONDS N_SUBSCRIBER_TOPICS`` in the
+test's domain; it exits after the plant's last sample or the timeout.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+import rclpy
+from sensor_msgs.msg import JointState
+
+from dobc_ros.core.records import write_csv
+from dobc_ros.core.simulate import csv_columns
+from dobc_ros.nodes.common import LOOP_QOS
+from msg_tools.convert import stamp_to_ns
+
+TOPICS = ["state", "reference", "tracking_error", "command", "applied_input", "virtual_control", "disturbance_estimate", "fuzzy_weights"]
+
+
+def main() -> int:
+    out, seconds = sys.argv[1], float(sys.argv[2])
+    rclpy.init()
+    node = rclpy.create_node("collector", namespace="/dobc")
+    got: dict[str, dict[int, list[float]]] = {t: {} for t in TOPICS}
+    for t in TOPICS:
+        node.create_subscription(JointState, t, lambda m, t=t: got[t].__setitem__(stamp_to_ns(m.header.stamp), list(m.position)), LOOP_QOS)
+    print("collector ready", flush=True)
+    end = time.monotonic() + seconds
+    last_change, last_count = time.monotonic(), 0
+    while time.monotonic() < end:
+        rclpy.spin_once(node, timeout_sec=0.05)
+        c = len(got["applied_input"])
+        if c != last_count:
+            last_change, last_count = time.monotonic(), c
+        elif c and time.monotonic() - last_change > 1.5:
+            break
+    stamps = sorted(set.intersection(*(set(v) for v in got.values())))
+    rows = []
+    for s in stamps:
+        x = got["state"][s]
+        m = len(got["command"][s])
+        rows.append([s * 1e-9] + x + got["reference"][s][:m] + got["tracking_error"][s][:m] + got["command"][s]
+                    + got["applied_input"][s] + got["virtual_control"][s] + got["disturbance_estimate"][s] + [got["fuzzy_weights"][s][0]])
+    n = len(got["state"][stamps[0]]) // m if stamps else 2
+    write_csv(out, csv_columns(n, m) if stamps else [], np.array(rows))
+    node.destroy_node()
+    rclpy.shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
