@@ -39,6 +39,7 @@ def main() -> int:
         elif c and time.monotonic() - last_change > 1.5:
             break
     stamps = sorted(set.intersection(*(set(v) for v in got.values())))
+    print({t: (len(v), min(v) if v else None) for t, v in got.items()}, flush=True)
     rows = []
     for s in stamps:
         x = got["state"][s]

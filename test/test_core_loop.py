@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-from conftest import ConstantGainPlant
 from numpy.testing import assert_allclose
 
 from dobc_ros.core import plants
@@ -14,6 +13,8 @@ from dobc_ros.core.integrate import rk4_step
 from dobc_ros.core.observer import DisturbanceObserver
 from dobc_ros.core.plants import Chen2014Plant
 from dobc_ros.core.simulate import simulate
+
+from conftest import ConstantGainPlant
 
 CENTRES = np.array([-1.5, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5])
 

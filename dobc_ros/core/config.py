@@ -57,6 +57,7 @@ class ParamSpec:
     strict_low: bool = False
     choices: tuple[str, ...] = ()
     unit: str = ""
+    why: str = ""
 
 
 def _spec(*args: Any, **kw: Any) -> ParamSpec:
@@ -88,10 +89,10 @@ SCHEMA: dict[str, ParamSpec] = {s.name: s for s in [
     # controller
     _spec("scheme", "string", "section5", "section5: eqs. (41), (48), (51); section4: eqs. (30), (31), (34), needs invertible G.", (CONTROLLER,), True, choices=SCHEMES),
     _spec("k", "double_array", [200.0], "[k_0, ..., k_{n-2}] of e_s, eq. (28), length n-1; the polynomial must be Hurwitz.", (CONTROLLER,)),
-    _spec("gamma", "double", 50.0, "gamma of tau, eq. (31). Theorem 2: gamma > 0.5.", (CONTROLLER,), low=0.5, strict_low=True, high=1e6),
-    _spec("beta", "double", 0.002, "beta (sigma-modification) of the adaptive law, eq. (34)/(51), > 0.", (CONTROLLER,), low=0.0, strict_low=True, high=1e6),
+    _spec("gamma", "double", 50.0, "gamma of tau, eq. (31). Theorem 2: gamma > 0.5.", (CONTROLLER,), low=0.5, strict_low=True, high=1e6, why="Theorem 2, eq. (39)"),
+    _spec("beta", "double", 0.002, "beta (sigma-modification) of the adaptive law, eq. (34)/(51), > 0.", (CONTROLLER,), low=0.0, strict_low=True, high=1e6, why="eq. (34)/(51)"),
     _spec("adaptation_gain", "double_array", [0.01], "Lambda of eq. (34)/(51): length 1 (Lambda = l I), r (diagonal) or r*r (symmetric); positive definite.", (CONTROLLER,)),
-    _spec("delta", "double", 0.05, "delta of the regularised inverse, eq. (41), > 0.", (CONTROLLER,), low=0.0, strict_low=True, high=1e6),
+    _spec("delta", "double", 0.05, "delta of the regularised inverse, eq. (41), > 0.", (CONTROLLER,), low=0.0, strict_low=True, high=1e6, why="eq. (41)"),
     _spec("fuzzy_centres", "double_array", [-1.5, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5], "Centres of the Gaussian sets (shared by every input), Section 6.", (CONTROLLER,), True),
     _spec("fuzzy_widths", "double_array", [2.0], "Standard deviations sigma of the sets, length 1 or as centres; the paper's /4 is sigma^2 = 4.", (CONTROLLER,), True, low=0.0, strict_low=True),
     _spec("fuzzy_rules", "string", "diagonal", "diagonal: rule j = set j on every input (r = #centres); grid: every combination (r = #centres^(n*m)).", (CONTROLLER,), True, choices=RULE_LAYOUTS),
@@ -229,7 +230,8 @@ def check_scalar(spec: ParamSpec, value: Any) -> None:
     lo_ok = vals > spec.low if spec.strict_low else vals >= spec.low
     if not np.all(lo_ok):
         op = ">" if spec.strict_low else ">="
-        raise ConfigError(f"{name} must be {op} {spec.low:g}, got {value!r}")
+        why = f" ({spec.why})" if spec.why else ""
+        raise ConfigError(f"{name} must be {op} {spec.low:g}{why}, got {value!r}")
     if not np.all(vals <= spec.high):
         raise ConfigError(f"{name} must be <= {spec.high:g}, got {value!r}")
 

@@ -45,7 +45,7 @@ def hurwitz_problem(k: Array) -> str | None:
     roots = np.roots(np.concatenate(([1.0], k[::-1])))
     worst = float(np.max(roots.real))
     if worst >= -1e-9 * max(1.0, float(np.max(np.abs(roots)))):  # roots on the imaginary axis are not Hurwitz
-        return f"s^{k.size} + k_{k.size - 1} s^{k.size - 1} + ... + k_0 is not Hurwitz (a root has real part {worst:.3g} >= 0)"
+        return f"s^{k.size} + k_{k.size - 1} s^{k.size - 1} + ... + k_0 with k = {k.tolist()} is not Hurwitz (a root has real part {worst:.3g} >= 0)"
     return None
 
 

@@ -28,6 +28,8 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -78,10 +80,12 @@ def descriptor_for(spec: ParamSpec) -> ParameterDescriptor:
         d.additional_constraints = "one of: " + ", ".join(spec.choices)
     lo = spec.low if np.isfinite(spec.low) else -_BIG
     hi = spec.high if np.isfinite(spec.high) else _BIG
-    if spec.kind == "double" and (np.isfinite(spec.low) or np.isfinite(spec.high)):
+    if spec.kind == "double" and spec.strict_low:
+        # an open bound cannot be a FloatingPointRange (inclusive), and rclpy checks ranges before our
+        # callback: leave it to the callback, whose reason names the condition (e.g. Theorem 2)
+        d.additional_constraints = f"> {spec.low:g}" + (f" ({spec.why})" if spec.why else "") + (f", <= {spec.high:g}" if np.isfinite(spec.high) else "")
+    elif spec.kind == "double" and (np.isfinite(spec.low) or np.isfinite(spec.high)):
         d.floating_point_range = [FloatingPointRange(from_value=float(lo), to_value=float(hi), step=0.0)]
-        if spec.strict_low:
-            d.additional_constraints = f"> {spec.low:g}"
     elif spec.kind == "integer":
         d.integer_range = [IntegerRange(from_value=int(max(lo, -2**62)), to_value=int(min(hi, 2**62)), step=1)]
     elif spec.kind == "double_array" and (np.isfinite(spec.low) or np.isfinite(spec.high)):
@@ -177,7 +181,12 @@ class DobcNode(Node):
         self.finished: Future = Future()
 
     def finish(self, code: int) -> None:
-        """Stop spinning; the process exits with ``code``."""
+        """Stop spinning once what was published is acknowledged (up to 1 s); the process exits with ``code``."""
+        for pub in self.publishers:
+            try:
+                pub.wait_for_all_acked(Duration(seconds=1.0))
+            except Exception:  # noqa: BLE001 - best effort at shutdown
+                pass
         if not self.finished.done():
             self.finished.set_result(code)
 
@@ -313,7 +322,7 @@ def run_node(factory: Callable[[], DobcNode], args: list[str] | None = None) -> 
         executor.add_node(node)
         executor.spin_until_future_complete(node.finished)
         code = node.finished.result() or 0 if node.finished.done() else 0
-    except ConfigError as exc:
+    except (ConfigError, InvalidParameterValueException, InvalidParameterTypeException) as exc:
         print(f"error: {exc}", file=sys.stderr)
         code = 1
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):

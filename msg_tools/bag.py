@@ -1,0 +1,459 @@
+"""``msg-tools bag``: record, info, export and plot rosbag2 bags (MCAP storage, written by ``rosbags``).
+
+Recording subscribes with ``raw=True`` and writes the serialized CDR bytes as
+they arrive, never deserialising, stamped with the middleware's receive time
+(ns since the epoch), like ``rosbag2``. The subscription QoS is reliable (best
+effort if a publisher is), transient-local only if every publisher is, and
+keep-last :data:`RECORD_DEPTH`, so a Python recorder that falls behind a fast
+lockstep loop buffers instead of dropping. On SIGINT/SIGTERM the recorder
+stops subscribing to new topics, takes every message already received
+(drains the executor until it is idle), then closes the bag, so the bag has
+its ``metadata.yaml`` and its MCAP summary.
+
+Export turns a bag of a dobc_ros run back into the CSV of ``dobc-sim``
+(:func:`pair_rows`); plot draws the paper's figures from it.
+"""
+
+from __future__ import annotations
+
+import datetime
+import re
+import sys
+import time
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+import yaml
+from numpy.typing import NDArray
+
+from .convert import reference_labels, stamp_to_ns, state_labels, tracking_error_labels, vector_labels
+from .errors import BagError, NotFoundError, ToolError, check_positive
+from .graph import DEFAULT_TIMEOUT, RosSession, absolute_name, import_message_class, subscription_qos
+
+Array = NDArray[np.float64]
+
+#: keep-last depth of the recorder's subscriptions
+RECORD_DEPTH = 1000
+#: a drain ends after this long without a new message (s) ...
+DRAIN_QUIET = 0.3
+#: ... or after this long in all (s)
+DRAIN_LIMIT = 30.0
+#: how often ``-a`` looks for new topics (s)
+DISCOVERY_PERIOD = 0.5
+
+#: the loop topics an export needs, by their name under the namespace
+REQUIRED_TOPICS = ("state", "tracking_error", "command", "applied_input", "virtual_control", "disturbance_estimate",
+                   "fuzzy_weights")
+REFERENCE_TOPIC = "reference"
+JOINT_STATE = "sensor_msgs/msg/JointState"
+
+
+def typestore() -> Any:
+    """The rosbags typestore for message definitions and (de)serialisation (Kilted, else the newest)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(getattr(Stores, "ROS2_KILTED", Stores.LATEST))
+
+
+def _rosbags_qos(profile: Any) -> Any:
+    """An rclpy QoSProfile (as offered by a publisher) as a ``rosbags.interfaces.Qos``."""
+    from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+
+    def span(d: Any) -> Any:
+        return QosTime(*divmod(int(d.nanoseconds), 1_000_000_000))
+
+    return Qos(history=QosHistory(int(profile.history)), depth=int(profile.depth),
+               reliability=QosReliability(int(profile.reliability)), durability=QosDurability(int(profile.durability)),
+               deadline=span(profile.deadline), lifespan=span(profile.lifespan),
+               liveliness=QosLiveliness(int(profile.liveliness)),
+               liveliness_lease_duration=span(profile.liveliness_lease_duration),
+               avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
+
+
+# ------------------------------------------------------------------ record
+
+class BagRecorder:
+    """Writes raw messages of subscribed topics into a new bag.
+
+    Parameters
+    ----------
+    session : RosSession
+    output : path
+        The bag folder to create (must not exist).
+    log : text stream
+        Where warnings go.
+    """
+
+    def __init__(self, session: RosSession, output: str | Path, log: TextIO = sys.stderr) -> None:
+        from rosbags.rosbag2 import StoragePlugin, Writer
+        from rosbags.rosbag2.errors import WriterError
+
+        self.session = session
+        self.output = Path(output)
+        self.log = log
+        self.store = typestore()
+        self.counts: dict[str, int] = {}
+        self.skipped: set[str] = set()
+        self.total = 0
+        self._connections: dict[str, Any] = {}
+        try:
+            self.writer = Writer(self.output, version=9, storage_plugin=StoragePlugin.MCAP)
+            self.writer.open()
+        except WriterError as exc:
+            raise BagError(str(exc)) from None
+        except OSError as exc:
+            raise BagError(f"cannot create {self.output}: {exc.strerror}") from None
+
+    @property
+    def topics(self) -> list[str]:
+        """The topics being recorded."""
+        return sorted(self._connections)
+
+    def subscribe(self, topic: str, type_name: str) -> bool:
+        """Record ``topic`` from now on; False (with a warning) if its type has no definition in the typestore."""
+        if topic in self._connections or topic in self.skipped:
+            return False
+        if type_name not in self.store.fielddefs:
+            print(f"msg-tools: warning: not recording {topic}: type {type_name} is unknown to the rosbags typestore",
+                  file=self.log)
+            self.skipped.add(topic)
+            return False
+        node = self.session.node
+        offered = [_rosbags_qos(i.qos_profile) for i in node.get_publishers_info_by_topic(topic)]
+        conn = self.writer.add_connection(topic, type_name, typestore=self.store, serialization_format="cdr",
+                                          offered_qos_profiles=offered)
+        self._connections[topic] = conn
+        self.counts[topic] = 0
+        node.create_subscription(import_message_class(type_name), topic,
+                                 lambda data, info, c=conn: self._write(c, data, info),
+                                 subscription_qos(node, topic, RECORD_DEPTH), raw=True)
+        return True
+
+    def _write(self, conn: Any, data: bytes, info: Mapping[str, Any]) -> None:
+        stamp = int(info.get("received_timestamp") or 0) or time.time_ns()
+        self.writer.write(conn, stamp, data)
+        self.counts[conn.topic] += 1
+        self.total += 1
+
+    def subscribe_present(self, wanted: Iterable[str] | None = None) -> list[str]:
+        """Subscribe every not yet recorded topic of the graph (or of ``wanted``); return the new ones."""
+        wanted_set = None if wanted is None else set(wanted)
+        new = []
+        for topic, types in sorted(self.session.topics(include_hidden=wanted_set is not None).items()):
+            if wanted_set is not None and topic not in wanted_set:
+                continue
+            if len(types) > 1 and topic not in self._connections and topic not in self.skipped:
+                print(f"msg-tools: warning: {topic} carries several types ({', '.join(types)}); recording {types[0]}",
+                      file=self.log)
+            if self.subscribe(topic, types[0]):
+                new.append(topic)
+        return new
+
+    def drain(self, quiet: float = DRAIN_QUIET, limit: float = DRAIN_LIMIT) -> None:
+        """Take every message already received: spin until none has come for ``quiet`` s (at most ``limit`` s)."""
+        start = last = time.monotonic()
+        seen = self.total
+        while time.monotonic() - last < quiet and time.monotonic() - start < limit:
+            self.session.spin_once(0.02)
+            if self.total != seen:
+                seen, last = self.total, time.monotonic()
+
+    def close(self) -> dict[str, int]:
+        """Write the summary and ``metadata.yaml``; return the messages written per topic."""
+        self.writer.close()
+        return dict(self.counts)
+
+    def abort(self) -> None:
+        """Close without finishing the bag (after an error)."""
+        self.writer.abort()
+
+
+def record(session: RosSession, output: str | Path, topics: list[str] | None = None, *, duration: float | None = None,
+           timeout: float = DEFAULT_TIMEOUT, out: TextIO = sys.stdout) -> dict[str, int]:
+    """Record ``topics`` (every topic, also ones appearing later, if None) until interrupted or ``duration`` s.
+
+    Prints ``recording: N topics`` once subscribed (and again when ``-a``
+    finds more), then the per-topic counts written.
+
+    Raises
+    ------
+    NotFoundError
+        A requested topic is not discovered within ``timeout`` (nothing is written).
+    BagError
+        ``output`` exists or cannot be written.
+    """
+    check_positive(duration, "duration")
+    wanted = None if topics is None else sorted({absolute_name(t) for t in topics})
+    if wanted is not None:
+        found = set()
+
+        def all_found() -> bool:
+            found.update(t for t in session.topics(include_hidden=True) if t in wanted)
+            return len(found) == len(wanted)
+
+        if not session.spin_until(all_found, timeout):
+            if session.stopped:
+                raise ToolError("interrupted before recording started")
+            raise NotFoundError(f"topic(s) not found (waited {timeout:g} s): {', '.join(t for t in wanted if t not in found)}")
+    recorder = BagRecorder(session, output)
+    try:
+        recorder.subscribe_present(wanted)
+        print(f"recording: {len(recorder.topics)} topics", file=out, flush=True)
+        start = next_discovery = time.monotonic()
+        while not session.stopped and (duration is None or time.monotonic() - start < duration):
+            session.spin_once()
+            if wanted is None and time.monotonic() >= next_discovery:
+                next_discovery = time.monotonic() + DISCOVERY_PERIOD
+                new = recorder.subscribe_present()
+                if new:
+                    print(f"recording: {len(recorder.topics)} topics (new: {', '.join(new)})", file=out, flush=True)
+        recorder.drain()
+        counts = recorder.close()
+    except BaseException:
+        recorder.abort()
+        raise
+    print(f"wrote {output}: {sum(counts.values())} messages on {len(counts)} topics", file=out)
+    for topic in sorted(counts):
+        print(f"  {topic}: {counts[topic]}", file=out)
+    out.flush()
+    return counts
+
+
+# ------------------------------------------------------------------ read
+
+def open_reader(path: str | Path) -> Any:
+    """An open ``rosbags.rosbag2.Reader``.
+
+    Raises
+    ------
+    BagError
+        Not a readable bag.
+    """
+    from rosbags.rosbag2 import Reader
+    from rosbags.rosbag2.errors import ReaderError
+
+    try:
+        reader = Reader(Path(path))
+        reader.open()
+    except (ReaderError, FileNotFoundError) as exc:
+        raise BagError(f"cannot read bag {path}: {exc}") from None
+    return reader
+
+
+def _human_size(nbytes: int) -> str:
+    size = float(nbytes)
+    for unit in ("B", "KiB", "MiB", "GiB"):
+        if size < 1024 or unit == "GiB":
+            return f"{size:.1f} {unit}"
+        size /= 1024
+    return f"{size:.1f} GiB"
+
+
+def _time_line(ns: int) -> str:
+    t = datetime.datetime.fromtimestamp(ns // 1_000_000_000)
+    return f"{t.strftime('%b %e %Y %H:%M:%S')}.{ns % 1_000_000_000:09d} ({ns // 1_000_000_000}.{ns % 1_000_000_000:09d})"
+
+
+def info(path: str | Path) -> str:
+    """The ``ros2 bag info`` summary of a bag."""
+    p = Path(path)
+    reader = open_reader(p)
+    try:
+        meta: dict[str, Any] = {}
+        if (p / "metadata.yaml").is_file():
+            meta = (yaml.safe_load((p / "metadata.yaml").read_text()) or {}).get("rosbag2_bagfile_information", {})
+        files = meta.get("relative_file_paths") or [p.name]
+        size = sum(f.stat().st_size for f in p.rglob("*") if f.is_file()) if p.is_dir() else p.stat().st_size
+        count = reader.message_count
+        lines = [
+            f"Files:             {files[0]}", *[f"                   {f}" for f in files[1:]],
+            f"Bag size:          {_human_size(size)}",
+            f"Storage id:        {meta.get('storage_identifier', p.suffix.lstrip('.'))}",
+            f"ROS Distro:        {reader.ros_distro or 'unknown'}",
+            f"Duration:          {reader.duration / 1e9 if count else 0.0:.9f}s",
+        ]
+        if count:
+            lines += [f"Start:             {_time_line(reader.start_time)}", f"End:               {_time_line(reader.end_time)}"]
+        lines.append(f"Messages:          {count}")
+        conns = sorted(reader.connections, key=lambda c: c.topic)
+        for i, c in enumerate(conns):
+            fmt = getattr(c.ext, "serialization_format", "cdr")
+            head = "Topic information: " if i == 0 else "                   "
+            lines.append(f"{head}Topic: {c.topic} | Type: {c.msgtype} | Count: {c.msgcount} | Serialization Format: {fmt}")
+        if not conns:
+            lines.append("Topic information: ")
+        return "\n".join(lines)
+    finally:
+        reader.close()
+
+
+# ------------------------------------------------------------------ export
+
+Series = dict[str, dict[int, Array]]
+
+
+def find_namespace(topics: Mapping[str, str], namespace: str | None = None) -> str:
+    """The namespace of the loop: the one (or ``namespace``) holding a JointState ``state`` topic.
+
+    Raises
+    ------
+    BagError
+        None, or several and no ``namespace`` given.
+    """
+    if namespace is not None:
+        ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
+        if topics.get(f"{ns}/state") != JOINT_STATE:
+            raise BagError(f"no {JOINT_STATE} topic {ns}/state in the bag")
+        return ns
+    found = sorted(name[: -len("/state")] for name, t in topics.items() if name.endswith("/state") and t == JOINT_STATE)
+    if not found:
+        raise BagError(f"no <namespace>/state topic of type {JOINT_STATE} in the bag: not a dobc_ros run")
+    if len(found) > 1:
+        raise BagError(f"several runs in the bag (namespaces {', '.join(n or '/' for n in found)}): give --namespace")
+    return found[0]
+
+
+def read_series(path: str | Path, namespace: str | None = None) -> tuple[Series, dict[str, list[str]]]:
+    """The loop topics of a bag: ``{name: {stamp_ns: values}}`` (the last message per stamp) and their labels.
+
+    Raises
+    ------
+    BagError
+        Unreadable bag, no loop in it, or a topic whose labels change.
+    """
+    reader = open_reader(path)
+    try:
+        ns = find_namespace({c.topic: c.msgtype for c in reader.connections}, namespace)
+        names = {f"{ns}/{t}": t for t in (*REQUIRED_TOPICS, REFERENCE_TOPIC)}
+        conns = [c for c in reader.connections if c.topic in names and c.msgtype == JOINT_STATE]
+        store = typestore()
+        series: Series = {names[c.topic]: {} for c in conns}
+        labels: dict[str, list[str]] = {}
+        for conn, _, raw in reader.messages(connections=conns):
+            topic = names[conn.topic]
+            msg: Any = store.deserialize_cdr(raw, conn.msgtype)
+            got = list(msg.name)
+            if labels.setdefault(topic, got) != got:
+                raise BagError(f"{conn.topic}: labels change from {labels[topic][:3]}... to {got[:3]}...")
+            series[topic][stamp_to_ns(msg.header.stamp)] = np.asarray(msg.position, dtype=float)
+    finally:
+        reader.close()
+    return series, labels
+
+
+def loop_layout(state_names: list[str]) -> tuple[int, int]:
+    """``(n, m)`` from the state labels ``x<i>_<j>``.
+
+    Raises
+    ------
+    BagError
+        Labels not of that form or not complete.
+    """
+    idx = [re.fullmatch(r"x(\d+)_(\d+)", s) for s in state_names]
+    if not idx or not all(idx):
+        raise BagError(f"state labels {state_names[:4]} are not x<i>_<j>")
+    n = max(int(g.group(1)) for g in idx if g)
+    m = max(int(g.group(2)) for g in idx if g)
+    if state_names != state_labels(n, m):
+        raise BagError(f"state labels {state_names[:4]}... are not those of n={n}, m={m}")
+    return n, m
+
+
+def pair_rows(series: Series, labels: Mapping[str, list[str]]) -> tuple[list[str], Array]:
+    """The ``dobc-sim`` CSV rows of a run: one per state stamp that every required topic has.
+
+    ``yd`` comes from ``reference`` (``yd0_j``) when it has the stamp, else is ``e + x1``.
+
+    Raises
+    ------
+    BagError
+        A required topic missing, labels not matching the state's ``n``, ``m``, or no complete sample.
+    """
+    from dobc_ros.core.simulate import csv_columns
+
+    missing = [t for t in REQUIRED_TOPICS if not series.get(t)]
+    if missing:
+        raise BagError(f"the bag has no messages on: {', '.join(missing)}")
+    n, m = loop_layout(labels["state"])
+    expected = {"command": vector_labels("v", m), "applied_input": vector_labels("u", m),
+                "virtual_control": vector_labels("ur", m), "disturbance_estimate": vector_labels("dhat", m),
+                "tracking_error": tracking_error_labels(m), REFERENCE_TOPIC: reference_labels(n, m)}
+    for topic, want in expected.items():
+        if topic in labels and labels[topic] != want:
+            raise BagError(f"{topic} labels {labels[topic][:4]}... do not match n={n}, m={m} ({want[:4]}...)")
+    if labels["fuzzy_weights"][:1] != ["w_norm"]:
+        raise BagError(f"fuzzy_weights labels start with {labels['fuzzy_weights'][:1]}, not w_norm")
+    stamps = sorted(set.intersection(*(set(series[t]) for t in REQUIRED_TOPICS)))
+    if not stamps:
+        raise BagError("no state sample has a message on every loop topic")
+    reference = series.get(REFERENCE_TOPIC, {})
+    rows = []
+    for s in stamps:
+        x = series["state"][s]
+        e = series["tracking_error"][s][:m]
+        yd = reference[s][:m] if s in reference else e + x[:m]
+        rows.append(np.concatenate(([s * 1e-9], x, yd, e, series["command"][s], series["applied_input"][s],
+                                    series["virtual_control"][s], series["disturbance_estimate"][s],
+                                    series["fuzzy_weights"][s][:1])))
+    return csv_columns(n, m), np.array(rows)
+
+
+def export_rows(path: str | Path, namespace: str | None = None) -> tuple[list[str], Array]:
+    """:func:`pair_rows` of the bag at ``path``."""
+    return pair_rows(*read_series(path, namespace))
+
+
+def export(path: str | Path, output: str | Path, namespace: str | None = None) -> int:
+    """Write the ``dobc-sim`` CSV of a bag; return the number of rows."""
+    from dobc_ros.core.records import write_csv
+
+    columns, data = export_rows(path, namespace)
+    try:
+        write_csv(output, columns, data)
+    except OSError as exc:
+        raise BagError(f"cannot write {output}: {exc.strerror}") from None
+    return len(data)
+
+
+# ------------------------------------------------------------------ plot
+
+def saturation_limits(config: str | Path | None) -> tuple[Array, Array, str]:
+    """``(lower, upper, source)``: the band from ``config``, else the schema's (the paper's) defaults."""
+    from dobc_ros.core.config import SCHEMA, load_params_file
+    from dobc_ros.core.errors import ConfigError
+
+    if config is None:
+        lower, upper, source = SCHEMA["saturation_lower"].default, SCHEMA["saturation_upper"].default, "the paper's defaults"
+    else:
+        try:
+            params = load_params_file(config)
+        except ConfigError as exc:
+            raise ToolError(str(exc)) from None
+        lower = params.get("saturation_lower", SCHEMA["saturation_lower"].default)
+        upper = params.get("saturation_upper", SCHEMA["saturation_upper"].default)
+        source = f"{config}"
+    return np.asarray(lower, dtype=float), np.asarray(upper, dtype=float), source
+
+
+def plot(path: str | Path, outdir: str | Path, config: str | Path | None = None, namespace: str | None = None,
+         out: TextIO = sys.stdout) -> list[Path]:
+    """Figures 1-6 and ``metrics.md`` of a bag into ``outdir``; return the files written."""
+    from dobc_ros.plots import metrics_markdown, run_metrics, write_figures
+
+    columns, data = export_rows(path, namespace)
+    lower, upper, source = saturation_limits(config)
+    m = len([c for c in columns if c.startswith("u_")])
+    if lower.size != m or upper.size != m:
+        raise ToolError(f"saturation limits from {source} have {lower.size}/{upper.size} entries, the run has m={m}")
+    print(f"saturation limits: lower {lower.tolist()}, upper {upper.tolist()} (from {source})", file=out)
+    try:
+        paths = write_figures(columns, data, lower, upper, outdir, title=Path(path).name)
+        if len(data) > 1:
+            md = Path(outdir) / "metrics.md"
+            md.write_text(metrics_markdown(run_metrics(columns, data, lower, upper)))
+            paths.append(md)
+    except OSError as exc:
+        raise BagError(f"cannot write into {outdir}: {exc.strerror}") from None
+    return paths

@@ -1,0 +1,182 @@
+"""Multi-process tests of the four nodes with real DDS on loopback (each test in its own domain)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from dobc_ros.core.build import build_controller, build_observer, build_plant, build_reference, controller_gains
+from dobc_ros.core.config import load_params_file, validate
+from dobc_ros.core.records import read_csv
+from dobc_ros.core.simulate import simulate
+from dobc_ros.core.step import build_plant_stepper
+
+from ros_helpers import NODES, ROOT, Processes, node_cmd, wait_for
+
+PAPER = ROOT / "config" / "paper_sec5.yaml"
+pytestmark = pytest.mark.timeout(180)
+
+
+def run_lockstep(tmp_path: Path, config: Path, stop_time: float, extra: dict[str, list[str]] | None = None,
+                 during=None) -> tuple[list[str], np.ndarray, Processes]:
+    """Run the four nodes in lockstep plus the collector; return the collected CSV."""
+    out = tmp_path / "lockstep.csv"
+    procs = Processes(logdir=tmp_path)
+    with procs:
+        col = procs.start("collector", [sys.executable, str(ROOT / "test" / "collector.py"), str(out), "120"])
+        for name in NODES:
+            args = ["--params-file", str(config)]
+            if name == "plant_simulator":
+                args += ["-p", f"stop_time:={stop_time}", "-p", "start_after_subscribers:=4"]
+            args += (extra or {}).get(name, [])
+            procs.start(name, node_cmd(name, *args))
+        if during is not None:
+            during(procs)
+        assert wait_for(lambda: procs.procs["plant_simulator"].poll() is not None, 150), procs.log("plant_simulator")
+        assert procs.procs["plant_simulator"].returncode == 0, procs.log("plant_simulator")
+        col.wait(30)
+    cols, data = read_csv(out)
+    return cols, data, procs
+
+
+def test_lockstep_matches_sampled_simulation(tmp_path):
+    cols, data, _ = run_lockstep(tmp_path, PAPER, 1.0)
+    values, _ = validate(load_params_file(PAPER))
+    sim = simulate(values, "sampled", 1.0)
+    assert cols == sim.columns
+    assert data.shape == sim.data.shape == (1001, 18)
+    assert_allclose(data, sim.data, rtol=0, atol=1e-9)
+
+
+def _sampled_with_gain_change(values, steps, k_change, new):
+    """dobc-sim's sampled loop (core/simulate.py) with a controller gain change applied at step k_change."""
+    plant = build_plant(values)
+    stepper = build_plant_stepper(values, plant)
+    obs, ctrl, ref = build_observer(values), build_controller(values), build_reference(values)
+    x = np.asarray(values["initial_state"], dtype=float)
+    vs = []
+    for k in range(steps + 1):
+        if k == k_change:
+            ctrl.set_gains(controller_gains(values | new))
+        t = k * 1e-3
+        out = ctrl.law(x, ref(t, 2), obs.estimate(x))
+        vs.append(out.v)
+        ctrl.update_weights(out)
+        x_next = stepper.advance(t, x, stepper.apply(out.v))
+        obs.update(x, x_next, out.ur)
+        x = x_next
+    return np.array(vs)
+
+
+def _set_params(domain_id: int, node: str, assignments: dict) -> list:
+    code = (
+        "import sys, rclpy, yaml\n"
+        "from rclpy.parameter import Parameter\n"
+        "from rclpy.parameter_client import AsyncParameterClient\n"
+        f"rclpy.init(domain_id={domain_id})\n"
+        "n = rclpy.create_node('setter')\n"
+        f"c = AsyncParameterClient(n, {node!r})\n"
+        "assert c.wait_for_services(10.0)\n"
+        f"f = c.set_parameters([Parameter(k, value=v) for k, v in {assignments!r}.items()])\n"
+        "rclpy.spin_until_future_complete(n, f, timeout_sec=10.0)\n"
+        "print(yaml.safe_dump([[r.successful, r.reason] for r in f.result().results]))\n"
+    )
+    from ros_helpers import ros_env
+
+    p = subprocess.run([sys.executable, "-c", code], env=ros_env(domain_id), capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    import yaml
+
+    return yaml.safe_load(p.stdout)
+
+
+def test_parameter_set_during_run_applies_from_next_step_and_refusals_give_reasons(tmp_path):
+    results = {}
+
+    def during(procs):
+        plant_log = tmp_path / "plant_simulator.log"
+        assert wait_for(lambda: "starting the lockstep run" in plant_log.read_text(), 60)
+        time.sleep(0.3)
+        node = "/dobc/adaptive_fuzzy_controller"
+        results["good"] = _set_params(procs.domain_id, node, {"gamma": 60})  # an integer literal for a double
+        results["bad"] = _set_params(procs.domain_id, node, {"gamma": 0.1})
+        results["hurwitz"] = _set_params(procs.domain_id, node, {"k": [-2.0]})
+        results["readonly"] = _set_params(procs.domain_id, node, {"fuzzy_rules": "grid"})
+
+    cols, data, procs = run_lockstep(tmp_path, PAPER, 1.2, during=during)
+    assert results["bad"] == [[False, "gamma must be > 0.5 (Theorem 2, eq. (39)), got 0.1"]]
+    assert results["hurwitz"][0][0] is False and "Hurwitz" in results["hurwitz"][0][1]
+    assert results["readonly"][0][0] is False and "read-only" in results["readonly"][0][1]
+    assert results["good"] == [[True, ""]]
+    log = (tmp_path / "adaptive_fuzzy_controller.log").read_text()
+    assert "parameter gamma: 50.0 -> 60.0 (applied at this step)" in log
+    values, _ = validate(load_params_file(PAPER))
+    v_rec = data[:, [cols.index("v_1"), cols.index("v_2")]]
+    unchanged = simulate(values, "sampled", 1.2).column("v")
+    differs = np.flatnonzero(np.any(np.abs(v_rec - unchanged) > 1e-9, axis=1))
+    assert differs.size, "the gain change had no effect"
+    k = int(differs[0])
+    assert 0 < k < len(v_rec) - 1
+    # every step from k on is exactly the loop with gamma = 60 from step k: the change took effect at one step boundary
+    assert_allclose(v_rec, _sampled_with_gain_change(values, len(v_rec) - 1, k, {"gamma": 60.0}), rtol=0, atol=1e-9)
+
+
+def test_plant_saturation_limits_change_during_run(tmp_path):
+    def during(procs):
+        assert wait_for(lambda: "starting the lockstep run" in (tmp_path / "plant_simulator.log").read_text(), 60)
+        time.sleep(0.3)
+        r = _set_params(procs.domain_id, "/dobc/plant_simulator", {"saturation_lower": [-0.5, -0.5], "saturation_upper": [0.5, 0.5]})
+        assert r == [[True, ""], [True, ""]]
+
+    cols, data, _ = run_lockstep(tmp_path, PAPER, 1.2, during=during)
+    u = data[:, [cols.index("u_1"), cols.index("u_2")]]
+    assert np.abs(u[:50]).max() > 1.0  # the paper's limits at the start
+    assert np.abs(u[-50:]).max() <= 0.5 + 1e-12  # the new limits at the end
+
+
+def test_bad_parameters_at_launch_are_refused_with_the_reason(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("/dobc/adaptive_fuzzy_controller:\n  ros__parameters:\n    gamma: 0.2\n")
+    with Processes(logdir=tmp_path) as procs:
+        p = procs.start("ctrl", node_cmd("adaptive_fuzzy_controller", "--params-file", str(PAPER), "--params-file", str(bad)))
+        p.wait(30)
+    assert p.returncode == 1
+    assert "gamma must be > 0.5" in procs.log("ctrl")
+
+
+@pytest.mark.skipif(shutil.which("colcon") is None, reason="colcon not installed")
+def test_colcon_build_layout_and_executables_start(tmp_path):
+    src = tmp_path / "ws" / "src" / "dobc_ros"
+    files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True).stdout.split()
+    for f in files:
+        (src / f).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(ROOT / f, src / f)
+    b = subprocess.run(["colcon", "build"], cwd=tmp_path / "ws", capture_output=True, text=True, timeout=300)
+    assert b.returncode == 0, b.stdout + b.stderr
+    lib = tmp_path / "ws" / "install" / "dobc_ros" / "lib" / "dobc_ros"
+    assert (tmp_path / "ws" / "install" / "dobc_ros" / "share" / "ament_index" / "resource_index" / "packages" / "dobc_ros").exists()
+    assert (tmp_path / "ws" / "install" / "dobc_ros" / "share" / "dobc_ros" / "package.xml").exists()
+    for exe in (*NODES, "dobc-sim", "dobc-launch", "msg-tools"):
+        assert os.access(lib / exe, os.X_OK), exe
+    # the installed executables run the installed package (what `ros2 run dobc_ros <name>` does)
+    site = next((tmp_path / "ws" / "install" / "dobc_ros" / "lib").glob("python3*/site-packages"))
+    env_extra = {"PYTHONPATH": f"{site}"}
+    with Processes(logdir=tmp_path) as procs:
+        procs.env.update(env_extra)
+        for exe in NODES:
+            procs.start(exe, [str(lib / exe), "--ros-args", "-r", "__ns:=/dobc", "--params-file", str(PAPER)])
+        time.sleep(3.0)
+        for exe in NODES:
+            assert procs.procs[exe].poll() is None, procs.log(exe)
+        for exe in NODES:
+            assert procs.stop(exe) in (0, -2), procs.log(exe)
+    h = subprocess.run([str(lib / "dobc-sim"), "--help"], capture_output=True, text=True, env=os.environ | env_extra, timeout=60)
+    assert h.returncode == 0 and "dobc-sim" in h.stdout
