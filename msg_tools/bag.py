@@ -2,7 +2,9 @@
 
 Recording subscribes with ``raw=True`` and writes the serialized CDR bytes as
 they arrive, never deserialising, stamped with the middleware's receive time
-(ns since the epoch), like ``rosbag2``. The subscription QoS is reliable (best
+(ns since the epoch), like ``rosbag2`` (made strictly increasing per topic, so
+a sample the reliable protocol repaired, which arrives after later samples but
+is delivered before them, keeps its place). The subscription QoS is reliable (best
 effort if a publisher is), transient-local only if every publisher is, and
 keep-last :data:`RECORD_DEPTH`, so a Python recorder that falls behind a fast
 lockstep loop buffers instead of dropping. On SIGINT/SIGTERM the recorder
@@ -86,18 +88,19 @@ class BagRecorder:
         Where warnings go.
     """
 
-    def __init__(self, session: RosSession, output: str | Path, log: TextIO = sys.stderr) -> None:
+    def __init__(self, session: RosSession, output: str | Path, log: TextIO | None = None) -> None:
         from rosbags.rosbag2 import StoragePlugin, Writer
         from rosbags.rosbag2.errors import WriterError
 
         self.session = session
         self.output = Path(output)
-        self.log = log
+        self.log = log or sys.stderr
         self.store = typestore()
         self.counts: dict[str, int] = {}
         self.skipped: set[str] = set()
         self.total = 0
         self._connections: dict[str, Any] = {}
+        self._last_stamp: dict[str, int] = {}
         try:
             self.writer = Writer(self.output, version=9, storage_plugin=StoragePlugin.MCAP)
             self.writer.open()
@@ -132,7 +135,10 @@ class BagRecorder:
         return True
 
     def _write(self, conn: Any, data: bytes, info: Mapping[str, Any]) -> None:
-        stamp = int(info.get("received_timestamp") or 0) or time.time_ns()
+        # a sample repaired by the reliable protocol arrives after later ones but is delivered first: keep the
+        # per-topic order of the bag the delivery (= publication) order
+        stamp = max(int(info.get("received_timestamp") or 0) or time.time_ns(), self._last_stamp.get(conn.topic, -1) + 1)
+        self._last_stamp[conn.topic] = stamp
         self.writer.write(conn, stamp, data)
         self.counts[conn.topic] += 1
         self.total += 1
@@ -171,7 +177,7 @@ class BagRecorder:
 
 
 def record(session: RosSession, output: str | Path, topics: list[str] | None = None, *, duration: float | None = None,
-           timeout: float = DEFAULT_TIMEOUT, out: TextIO = sys.stdout) -> dict[str, int]:
+           timeout: float = DEFAULT_TIMEOUT, out: TextIO | None = None) -> dict[str, int]:
     """Record ``topics`` (every topic, also ones appearing later, if None) until interrupted or ``duration`` s.
 
     Prints ``recording: N topics`` once subscribed (and again when ``-a``
@@ -185,9 +191,10 @@ def record(session: RosSession, output: str | Path, topics: list[str] | None = N
         ``output`` exists or cannot be written.
     """
     check_positive(duration, "duration")
+    out = out or sys.stdout
     wanted = None if topics is None else sorted({absolute_name(t) for t in topics})
     if wanted is not None:
-        found = set()
+        found: set[str] = set()
 
         def all_found() -> bool:
             found.update(t for t in session.topics(include_hidden=True) if t in wanted)
@@ -267,15 +274,16 @@ def info(path: str | Path) -> str:
         files = meta.get("relative_file_paths") or [p.name]
         size = sum(f.stat().st_size for f in p.rglob("*") if f.is_file()) if p.is_dir() else p.stat().st_size
         count = reader.message_count
+        last = reader.end_time - 1  # rosbags' end_time and duration count one past the last message
         lines = [
             f"Files:             {files[0]}", *[f"                   {f}" for f in files[1:]],
             f"Bag size:          {_human_size(size)}",
             f"Storage id:        {meta.get('storage_identifier', p.suffix.lstrip('.'))}",
             f"ROS Distro:        {reader.ros_distro or 'unknown'}",
-            f"Duration:          {reader.duration / 1e9 if count else 0.0:.9f}s",
+            f"Duration:          {(last - reader.start_time) / 1e9 if count else 0.0:.9f}s",
         ]
         if count:
-            lines += [f"Start:             {_time_line(reader.start_time)}", f"End:               {_time_line(reader.end_time)}"]
+            lines += [f"Start:             {_time_line(reader.start_time)}", f"End:               {_time_line(last)}"]
         lines.append(f"Messages:          {count}")
         conns = sorted(reader.connections, key=lambda c: c.topic)
         for i, c in enumerate(conns):
@@ -438,7 +446,7 @@ def saturation_limits(config: str | Path | None) -> tuple[Array, Array, str]:
 
 
 def plot(path: str | Path, outdir: str | Path, config: str | Path | None = None, namespace: str | None = None,
-         out: TextIO = sys.stdout) -> list[Path]:
+         out: TextIO | None = None) -> list[Path]:
     """Figures 1-6 and ``metrics.md`` of a bag into ``outdir``; return the files written."""
     from dobc_ros.plots import metrics_markdown, run_metrics, write_figures
 
@@ -447,7 +455,7 @@ def plot(path: str | Path, outdir: str | Path, config: str | Path | None = None,
     m = len([c for c in columns if c.startswith("u_")])
     if lower.size != m or upper.size != m:
         raise ToolError(f"saturation limits from {source} have {lower.size}/{upper.size} entries, the run has m={m}")
-    print(f"saturation limits: lower {lower.tolist()}, upper {upper.tolist()} (from {source})", file=out)
+    print(f"saturation limits: lower {lower.tolist()}, upper {upper.tolist()} (from {source})", file=out or sys.stdout)
     try:
         paths = write_figures(columns, data, lower, upper, outdir, title=Path(path).name)
         if len(data) > 1:

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import Parameter as ParameterMsg  # type: ignore[import-untyped]
 from rcl_interfaces.msg import ParameterType, ParameterValue
 
 from .errors import NotFoundError, ToolError, UsageError
@@ -156,7 +156,8 @@ def matching_sections(doc: Any, node: str) -> dict[str, Any]:
     """
     if not isinstance(doc, Mapping) or not doc:
         raise UsageError("not a ROS 2 parameters file (expected '<node>: ros__parameters:')")
-    wild, exact = [], []
+    wild: list[Mapping[str, Any]] = []
+    exact: list[Mapping[str, Any]] = []
     for key, body in doc.items():
         if not isinstance(body, Mapping) or "ros__parameters" not in body:
             raise UsageError(f"section {key!r} has no 'ros__parameters' mapping")

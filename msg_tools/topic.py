@@ -103,8 +103,10 @@ def message_to_csv(msg: Any, truncate_length: int | None = None) -> str:
             head, cut = _truncated(value, truncate_length)
             return ",".join([to_string(v) for v in head] + (["..."] if cut else []))
         if isinstance(value, _SCALARS):
-            if isinstance(value, (bytes, str)) and truncate_length is not None and len(value) > truncate_length:
-                value = value[:truncate_length] + (b"..." if isinstance(value, bytes) else "...")
+            if truncate_length is not None and isinstance(value, str) and len(value) > truncate_length:
+                value = value[:truncate_length] + "..."
+            elif truncate_length is not None and isinstance(value, bytes) and len(value) > truncate_length:
+                value = value[:truncate_length] + b"..."
             return str(value)
         return message_to_csv(value, truncate_length)
 
@@ -241,7 +243,7 @@ def list_topics(session: RosSession, show_types: bool = False, spin_time: float 
 
 def echo(session: RosSession, topic: str, *, once: bool = False, csv: bool = False, field: str | None = None,
          timeout: float = DEFAULT_TIMEOUT, truncate_length: int | None = DEFAULT_TRUNCATE_LENGTH,
-         out: TextIO = sys.stdout) -> int:
+         out: TextIO | None = None) -> int:
     """Print messages of ``topic`` until interrupted (or the first one with ``once``); return how many.
 
     Raises
@@ -253,6 +255,7 @@ def echo(session: RosSession, topic: str, *, once: bool = False, csv: bool = Fal
     WaitTimeout
         ``once`` and no message within ``timeout`` after subscribing.
     """
+    out = out or sys.stdout
     name = absolute_name(topic)
     path = parse_field(field)
     cls = import_message_class(session.wait_for_topic(name, timeout))
@@ -277,7 +280,7 @@ def echo(session: RosSession, topic: str, *, once: bool = False, csv: bool = Fal
 
 
 def hz(session: RosSession, topic: str, *, window: int = DEFAULT_WINDOW, duration: float | None = None,
-       timeout: float = DEFAULT_TIMEOUT, out: TextIO = sys.stdout) -> HzStats:
+       timeout: float = DEFAULT_TIMEOUT, out: TextIO | None = None) -> HzStats:
     """Print the receive rate of ``topic`` once per second until interrupted or ``duration`` s; return the stats.
 
     The messages are not deserialised; the arrival time is the middleware's
@@ -291,6 +294,7 @@ def hz(session: RosSession, topic: str, *, window: int = DEFAULT_WINDOW, duratio
         ``duration`` given and fewer than two messages arrived in it.
     """
     check_positive(duration, "duration")
+    out = out or sys.stdout
     name = absolute_name(topic)
     stats = HzStats(window)
     cls = import_message_class(session.wait_for_topic(name, timeout))

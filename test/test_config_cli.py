@@ -169,3 +169,9 @@ def test_metrics_on_known_signals():
     assert_allclose(m.max_after, [0.5, 0.0], atol=1e-12)
     assert_allclose(m.effort, 40.0, rtol=1e-9)
     assert_allclose(m.saturated_fraction, [0.25, 0.0], atol=1e-3)
+
+
+def test_parameter_reference_is_in_sync():
+    from dobc_ros.core.config import schema_markdown
+
+    assert (ROOT / "docs" / "PARAMETERS.md").read_text() == schema_markdown(), "run: python -m dobc_ros.core.config > docs/PARAMETERS.md"

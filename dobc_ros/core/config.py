@@ -370,3 +370,27 @@ class LoadedConfig:
     values: dict[str, Any]
     warnings: list[str] = field(default_factory=list)
     source: str = ""
+
+
+def schema_markdown() -> str:
+    """The parameter reference (docs/PARAMETERS.md), generated from :data:`SCHEMA`."""
+    lines = ["# Parameters", "", "Generated from `dobc_ros.core.config.SCHEMA` by `python -m dobc_ros.core.config`; a test keeps it in sync.",
+             "Every parameter is a ROS parameter of the node(s) listed; *read-only* ones are structural and fixed while a node runs.", "",
+             "| name | type | default | node(s) | read-only | range / choices | description |", "|---|---|---|---|---|---|---|"]
+    for s in SCHEMA.values():
+        if s.choices:
+            rng = ", ".join(s.choices)
+        elif np.isfinite(s.low) or np.isfinite(s.high):
+            lo = f"{'>' if s.strict_low else '>='} {s.low:g}" if np.isfinite(s.low) else ""
+            hi = f"<= {s.high:g}" if np.isfinite(s.high) else ""
+            rng = " and ".join(x for x in (lo, hi) if x)
+        else:
+            rng = ""
+        nodes = "all" if s.nodes == ALL else ", ".join(s.nodes)
+        unit = f" [{s.unit}]" if s.unit else ""
+        lines.append(f"| `{s.name}` | {s.kind} | `{s.default}` | {nodes} | {'yes' if s.read_only else ''} | {rng} | {s.description}{unit} |")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    print(schema_markdown(), end="")

@@ -109,11 +109,18 @@ class RateLimitedLogger:
         self._last: dict[str, float] = {}
         self.suppressed: dict[str, int] = {}
 
-    def warn(self, cause: str, text: str) -> None:
+    def warn(self, cause: str, text: str, level: str = "warning") -> None:
+        """Log ``text`` unless ``cause`` was logged less than a second ago (then count it)."""
         now = time.monotonic()
         if now - self._last.get(cause, -1e9) >= self._interval:
             extra = self.suppressed.pop(cause, 0)
-            self._logger.warning(text + (f" ({extra} more suppressed)" if extra else ""))
+            text += f" ({extra} more suppressed)" if extra else ""
+            if level == "error":
+                self._logger.error(text)
+            elif level == "info":
+                self._logger.info(text)
+            else:
+                self._logger.warning(text)
             self._last[cause] = now
         else:
             self.suppressed[cause] = self.suppressed.get(cause, 0) + 1
@@ -274,12 +281,8 @@ class DobcNode(Node):
     def set_status(self, level: bytes, message: str) -> None:
         """Set the diagnostic level and message (logged when it changes)."""
         if message != self.diag_message:
-            if level == DiagnosticStatus.OK:
-                self.get_logger().info(f"status: {message}")
-            elif level == DiagnosticStatus.WARN:
-                self.get_logger().warning(f"status: {message}")
-            else:
-                self.get_logger().error(f"status: {message}")
+            name = {DiagnosticStatus.OK: "info", DiagnosticStatus.WARN: "warning"}.get(level, "error")
+            self.ratelog.warn(f"status {message}", f"status: {message}", name)
         self.diag_level, self.diag_message = level, message
 
     def publish_diagnostics(self) -> None:

@@ -242,6 +242,7 @@ def oracle(args: tuple) -> tuple:
     u = argmin_{u in band} || F + G u + dF + d - (yd'' + kd e' + kp e) ||, true dF and d,
     RK4 with H = 1 ms, ZOH at 1 kHz. Returns (args, t_end, max|e| t>=5 or None).
     """
+    np.seterr(all="ignore")
     kp, kd, x0, lo, hi = args
     x = np.array(x0, float)
     lo, hi = np.asarray(lo), np.asarray(hi)
@@ -410,7 +411,7 @@ def section_reference(quick: bool, jobs: int) -> dict:
           " acceleration yd'' + kd e' + kp e (not the paper's scheme, a bound-free sanity check):")
     cases = []
     gains = [(4, 4), (100, 20)] if quick else [(1, 2), (4, 4), (25, 10), (100, 20), (10000, 250)]
-    bands = [(1, 1)] if quick else [(1, 1), (2, 2), (5, 5)]
+    bands = [(1, 1)] if quick else [(1, 1), (2, 2), (15, 2.5)]
     for s1, s2 in bands:
         for kp, kd in gains:
             for x0 in ([0.0, 0.1, -0.1, 0.1], X0_REF):

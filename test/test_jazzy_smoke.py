@@ -1,0 +1,38 @@
+"""Smoke test that CI also runs on the Jazzy (LTS) wheels: the four nodes in lockstep reproduce dobc-sim."""
+
+import sys
+
+import numpy as np
+import rclpy
+from numpy.testing import assert_allclose
+
+from dobc_ros.core.config import load_params_file, validate
+from dobc_ros.core.simulate import simulate
+from test_nodes_live import PAPER, run_lockstep
+
+
+def test_rclpy_version_is_reported(capsys):
+    from importlib.metadata import version
+
+    dist = "ros-jazzy-rclpy" if "jazzy" in rclpy.__file__ or _has("ros-jazzy-rclpy") else "ros-rclpy"
+    print(f"rclpy from {dist} {version(dist)} on Python {sys.version.split()[0]}")
+    assert version(dist)
+
+
+def _has(dist: str) -> bool:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        version(dist)
+        return True
+    except PackageNotFoundError:
+        return False
+
+
+def test_lockstep_smoke(tmp_path):
+    cols, data, _ = run_lockstep(tmp_path, PAPER, 0.3)
+    values, _ = validate(load_params_file(PAPER))
+    sim = simulate(values, "sampled", 0.3)
+    assert data.shape == sim.data.shape
+    assert_allclose(data, sim.data, rtol=0, atol=1e-9)
+    assert np.all(np.isfinite(data))
