@@ -30,6 +30,7 @@ setup(
         "ros": [f"ros-{w}" for w in ROS_WHEELS],
         "ros-jazzy": [f"ros-jazzy-{w}" for w in ROS_WHEELS],
         "bag": ["rosbags>=0.10", "mcap-ros2-support"],
+        "dask": ["dask[distributed]"],
         "test": ["pytest", "pytest-timeout", "ruff", "mypy", "types-PyYAML", "rosbags>=0.10", "mcap-ros2-support",
                  "colcon-common-extensions"],
     },
@@ -43,6 +44,8 @@ setup(
         "console_scripts": [f"{node} = {PACKAGE}.nodes.{node}:main" for node in NODES] + [
             "dobc-sim = dobc_ros.sim:main",
             "dobc-launch = dobc_ros.launcher:main",
+            "dobc-compare = dobc_ros.compare:main",
+            "dobc-montecarlo = dobc_ros.montecarlo:main",
             "msg-tools = msg_tools.cli:main",
         ],
     },

@@ -52,8 +52,17 @@ REFERENCE_TOPIC = "reference"
 JOINT_STATE = "sensor_msgs/msg/JointState"
 
 
+def require_rosbags() -> None:
+    """Raise :class:`~msg_tools.errors.ToolError` unless ``rosbags`` (and what it needs) imports."""
+    try:
+        import rosbags.rosbag2  # noqa: F401
+    except ImportError as exc:
+        raise ToolError(f"the bag commands need rosbags (pip install 'rosbags>=0.10'): {exc}") from None
+
+
 def typestore() -> Any:
     """The rosbags typestore for message definitions and (de)serialisation (Kilted, else the newest)."""
+    require_rosbags()
     from rosbags.typesys import Stores, get_typestore
 
     return get_typestore(getattr(Stores, "ROS2_KILTED", Stores.LATEST))
@@ -191,6 +200,7 @@ def record(session: RosSession, output: str | Path, topics: list[str] | None = N
         ``output`` exists or cannot be written.
     """
     check_positive(duration, "duration")
+    require_rosbags()
     out = out or sys.stdout
     wanted = None if topics is None else sorted({absolute_name(t) for t in topics})
     if wanted is not None:
@@ -238,6 +248,7 @@ def open_reader(path: str | Path) -> Any:
     BagError
         Not a readable bag.
     """
+    require_rosbags()
     from rosbags.rosbag2 import Reader
     from rosbags.rosbag2.errors import ReaderError
 

@@ -129,18 +129,24 @@ def parse_field(field: str | None) -> list[str]:
     return path
 
 
-def select_field(msg: Any, path: Sequence[str]) -> Any:
+def select_field(msg: Any, path: Sequence[str], prototype: bool = False) -> Any:
     """The sub-field of ``msg`` at ``path``; an all-digit token indexes a sequence (``position.0``).
+
+    With ``prototype`` (``msg`` is a default-constructed message, to check
+    ``path`` before any message arrives) an index into an empty sequence ends
+    the check instead of failing.
 
     Raises
     ------
     UsageError
-        No such field (the message names what it has).
+        No such field (the message names what it has), or an index out of range.
     """
     value = msg
     for i, token in enumerate(path):
         where = ".".join(path[:i + 1])
         if token.isdigit() and isinstance(value, _SEQUENCES):
+            if prototype and len(value) == 0:
+                return None
             if int(token) >= len(value):
                 raise UsageError(f"invalid field {'.'.join(path)!r}: {where} is out of range (length {len(value)})")
             value = value[int(token)]
@@ -259,7 +265,7 @@ def echo(session: RosSession, topic: str, *, once: bool = False, csv: bool = Fal
     name = absolute_name(topic)
     path = parse_field(field)
     cls = import_message_class(session.wait_for_topic(name, timeout))
-    select_field(cls(), path)  # a bad field fails now, not at the first message
+    select_field(cls(), path, prototype=True)  # a bad field name fails now, not at the first message
     printed = 0
 
     def on_message(msg: Any) -> None:

@@ -1,3 +1,5 @@
 """Pure-numpy core of dobc_ros: plants, fuzzy system, observers, controllers,
 saturation, references, integrators, metrics, configuration and the shared step
 functions. Never imports rclpy."""
+
+from . import plant_library as _plant_library  # noqa: F401  (registers the plant library in BUILTIN_PLANTS)

@@ -25,14 +25,21 @@ def period(values: Mapping[str, Any]) -> float:
 
 
 def build_plant(values: Mapping[str, Any]) -> Plant:
-    """The true plant (with its uncertainty and disturbance gains)."""
-    return make_plant(values["plant"], int(values["n"]), int(values["m"]),
-                      uncertainty_gain=values["uncertainty_gain"], disturbance_gain=values["disturbance_gain"])
+    """The true plant (with its uncertainty, disturbance and plant-specific parameters).
+
+    Its terms are checked once at ``initial_state`` (:func:`dobc_ros.core.plants.check_plant`).
+    """
+    n, m = int(values["n"]), int(values["m"])
+    x0 = np.asarray(values["initial_state"], dtype=float)
+    return make_plant(values["plant"], n, m, x0=x0 if x0.size == n * m else None,
+                      uncertainty_gain=values["uncertainty_gain"], disturbance_gain=values["disturbance_gain"],
+                      disturbance_frequency_scale=values["disturbance_frequency_scale"],
+                      model_error=values["model_error"], gain_determinant=values["gain_determinant"])
 
 
 def build_model(values: Mapping[str, Any]) -> Plant:
-    """The controller's and observer's model: only ``F`` and ``G`` are used from it."""
-    return make_plant(values["plant"], int(values["n"]), int(values["m"]))
+    """The controller's and observer's model: only ``F`` and ``G`` are used from it (``gain_determinant`` is part of ``G``)."""
+    return make_plant(values["plant"], int(values["n"]), int(values["m"]), gain_determinant=values["gain_determinant"])
 
 
 def observer_gain(values: Mapping[str, Any]) -> np.ndarray:

@@ -79,6 +79,9 @@ SCHEMA: dict[str, ParamSpec] = {s.name: s for s in [
     _spec("integration_step", "double", 0.001, "RK4 step H; the control period must be a whole number of steps.", (PLANT,), True, low=0.0, high=1.0, strict_low=True, unit="s"),
     _spec("uncertainty_gain", "double", 1.0, "Scales the model uncertainty dF(x) in the true plant.", (PLANT,), low=0.0, high=100.0),
     _spec("disturbance_gain", "double", 1.0, "Scales the external disturbance d(x, t) in the true plant.", (PLANT,), low=0.0, high=100.0),
+    _spec("disturbance_frequency_scale", "double", 1.0, "Time scale s of the external disturbance: the true plant sees d(x, s t), so every sinusoid of t in d has its frequency multiplied by s.", (PLANT,), True, low=0.0, strict_low=True, high=100.0),
+    _spec("model_error", "double", 0.0, "Plant-specific relative parameter error of the true plant against the controller's model, for plants that use it (two_link_arm, two_link_arm_vertical: the true payload mass and inertia are (1 + model_error) x nominal); other plants refuse a non-zero value. See docs/PLANTS.md.", (PLANT,), True, low=-0.9, high=10.0),
+    _spec("gain_determinant", "double", 1.0, "Plant-specific det G(x) level, part of the known model, so the observer and controller read it too; for plants that use it (near_singular_2dof: G = R(phi) diag(1, gain_determinant) R(phi)^T); other plants refuse a value other than 1. See docs/PLANTS.md.", (PLANT, OBSERVER, CONTROLLER), True, low=0.0, high=100.0),
     _spec("start_after_subscribers", "integer", 3, "Node suite, lockstep: x_0 is published once this many subscribers match the state topic (the 3 nodes, +1 per recorder), and every other loop topic has the recorders too.", (PLANT,), True, low=0, high=100),
     _spec("stop_time", "double", 0.0, "Node suite: the plant finishes (exit 0) after this much simulated time; 0 runs until stopped.", (PLANT,), True, low=0.0, unit="s"),
     _spec("divergence_bound", "double", 1000.0, "The run stops as diverged when any |x_i| exceeds this.", (PLANT,), low=0.0, strict_low=True, unit="state units"),
@@ -87,7 +90,7 @@ SCHEMA: dict[str, ParamSpec] = {s.name: s for s in [
     _spec("initial_disturbance_estimate", "double_array", [0.0, 0.1], "Dhat(0), length m; zhat(0) = Dhat(0) - K x_n(0).", (OBSERVER,), True),
     _spec("observer_drive", "string", "virtual_control", "virtual_control: eq. (46), driven by u_r (Section 5); plant_input: eq. (16), driven by G(x) v (Section 3).", (OBSERVER,), True, choices=DRIVES),
     # controller
-    _spec("scheme", "string", "section5", "section5: eqs. (41), (48), (51); section4: eqs. (30), (31), (34), needs invertible G.", (CONTROLLER,), True, choices=SCHEMES),
+    _spec("scheme", "string", "section5", "section5: eqs. (41), (48), (51); section4: eqs. (30), (31), (34), needs invertible G; computed_torque: baseline v = G^T (G G^T + delta I)^-1 (-F + tau), no observer, no fuzzy system, same k, gamma, delta and saturation.", (CONTROLLER,), True, choices=SCHEMES),
     _spec("k", "double_array", [200.0], "[k_0, ..., k_{n-2}] of e_s, eq. (28), length n-1; the polynomial must be Hurwitz.", (CONTROLLER,)),
     _spec("gamma", "double", 50.0, "gamma of tau, eq. (31). Theorem 2: gamma > 0.5.", (CONTROLLER,), low=0.5, strict_low=True, high=1e6, why="Theorem 2, eq. (39)"),
     _spec("beta", "double", 0.002, "beta (sigma-modification) of the adaptive law, eq. (34)/(51), > 0.", (CONTROLLER,), low=0.0, strict_low=True, high=1e6, why="eq. (34)/(51)"),

@@ -10,6 +10,13 @@ Shared pieces (general order ``n``; ``E[i] = e^(i)`` with ``e = y_d - y``):
 Section 4 (invertible ``G``):  u = G^-1 (-F - W^T phi + tau - Dhat)          eq. (30)
 Section 5 (any ``G``):         u_r = -F - W^T phi + tau - Dhat                eq. (48)
                                v = G^T (G G^T + delta I)^-1 u_r              eq. (41)
+
+Baseline ``computed_torque`` (not in the paper): feedback linearisation with the
+known model only, ``u_r = -F + tau`` and the eq. (41) inverse, i.e. Section 5 with
+``Dhat = 0`` and ``W = 0``. With the same ``k``, ``gamma`` its nominal error
+dynamics are the adaptive scheme's: for ``n = 2``,
+``e'' + (k_0 + gamma) e' + k_0 gamma e = 0``, a PD on ``e`` with
+``Kp = k_0 gamma`` and ``Kd = k_0 + gamma`` plus the model terms.
 """
 
 from __future__ import annotations
@@ -26,7 +33,7 @@ from .plants import Plant
 
 Array = NDArray[np.float64]
 
-SCHEMES = ("section5", "section4")
+SCHEMES = ("section5", "section4", "computed_torque")
 
 #: condition number above which the Section 4 controller treats G(x) as singular
 SINGULAR_CONDITION = 1e12
@@ -151,7 +158,9 @@ class AdaptiveFuzzyController:
         Initial weights.
     period : float
         Control period ``T`` [s] for :meth:`update_weights`.
-    scheme : {"section5", "section4"}
+    scheme : {"section5", "section4", "computed_torque"}
+        ``computed_torque`` ignores ``Dhat`` and ``W`` whatever ``use_observer``
+        and ``use_fuzzy`` say.
     use_observer, use_fuzzy : bool
         Ablations: ``False`` forces ``Dhat = 0`` / ``W = 0`` with no adaptation.
     """
@@ -169,9 +178,19 @@ class AdaptiveFuzzyController:
         self.use_observer = use_observer
         self.use_fuzzy = use_fuzzy
         self.W = np.asarray(W0, dtype=float).reshape(fuzzy.n_rules, self.m).copy()
-        if not use_fuzzy:
+        if not self.fuzzy_active:
             self.W[:] = 0.0
         self.set_gains(gains)
+
+    @property
+    def observer_active(self) -> bool:
+        """Whether ``Dhat`` enters the law: ``use_observer`` and not the ``computed_torque`` baseline."""
+        return self.use_observer and self.scheme != "computed_torque"
+
+    @property
+    def fuzzy_active(self) -> bool:
+        """Whether ``W^T phi`` enters the law and ``W`` adapts: ``use_fuzzy`` and not ``computed_torque``."""
+        return self.use_fuzzy and self.scheme != "computed_torque"
 
     def set_gains(self, gains: ControllerGains) -> None:
         """Install new gains; they apply from the next call on. ``W`` is kept."""
@@ -191,12 +210,12 @@ class AdaptiveFuzzyController:
         sig = error_signals(x, Yd, g.k, g.gamma, self.n, self.m)
         phi = self.fuzzy.basis(x)
         ur = -self.plant.F(x) + sig.tau
-        if self.use_fuzzy:
+        if self.fuzzy_active:
             ur -= W.T @ phi
-        if self.use_observer:
+        if self.observer_active:
             ur -= dhat
         G = self.plant.G(x)
-        if self.scheme == "section5":
+        if self.scheme != "section4":
             v: Array = regularised_inverse(G, g.delta) @ ur
         else:
             cond = np.linalg.cond(G)
@@ -208,14 +227,14 @@ class AdaptiveFuzzyController:
 
     def weight_rate(self, W: Array, out: ControlOutput) -> Array:
         """``W' = -Lambda (phi e_s^T + beta W)``, eq. (34)/(51); shape (r, m)."""
-        if not self.use_fuzzy:
+        if not self.fuzzy_active:
             return np.zeros_like(W)
         g = self.gains
         return -g.Lambda @ (np.outer(out.phi, out.signals.es) + g.beta * W)
 
     def update_weights(self, out: ControlOutput) -> None:
         """Advance ``W`` one period with ``phi`` and ``e_s`` held (exact ZOH of eq. 51)."""
-        if not self.use_fuzzy:
+        if not self.fuzzy_active:
             return
         c = -self.gains.Lambda @ np.outer(out.phi, out.signals.es)
         self.W = np.asarray(self._zoh(self.W, c), dtype=float)

@@ -11,6 +11,17 @@ derivative of the output ``y = x_1``, and
 ``d`` (external disturbance) are not. Every plant implements the four terms and
 ``dynamics(t, x, u)``, python-control's ``f(t, x, u)`` habit. Nothing outside this
 module hard-wires ``n``, ``m``, ``F`` or ``G``.
+
+A plant whose true input gain differs from the model's (e.g. a manipulator with
+a mass error, whose true ``M^-1`` is not the model's) also implements
+``dG(x)``: the true plant is then ``x_n' = F + (G + dG) u + dF + d``. The
+Section 5 observer lumps ``dG u`` into the compound disturbance like every other
+unknown term (eq. 44); eq. (3) is the case ``dG = 0``, the default.
+
+Plants are found by name (:func:`make_plant`): the built-in ones
+(:data:`BUILTIN_PLANTS`, filled by this module and :mod:`.plant_library`) and
+any class registered under the entry-point group ``dobc_ros.plants``
+(docs/PLANTS.md shows a complete plug-in).
 """
 
 from __future__ import annotations
@@ -26,28 +37,59 @@ from .errors import ConfigError
 
 Array = NDArray[np.float64]
 
+#: plant-specific parameters every plant accepts, with the value that means "not used"
+PLANT_PARAMETER_NEUTRAL = {"model_error": 0.0, "gain_determinant": 1.0}
+
 
 class Plant:
     """Base class of eq. (3) plants.
 
     Subclasses set ``n`` and ``m`` and implement :meth:`F`, :meth:`G`,
-    :meth:`delta_F` and :meth:`d`.
+    :meth:`delta_F` and :meth:`d` (and :meth:`delta_G` if the true input gain
+    differs from ``G``). A subclass that defines ``__init__`` must accept
+    ``**kwargs`` and pass them on to ``super().__init__``.
 
     Parameters
     ----------
     uncertainty_gain : float
-        Multiplies ``dF`` (1 = the model as written, 0 = no uncertainty).
+        Multiplies ``dF`` and ``dG`` (1 = the model as written, 0 = no uncertainty).
     disturbance_gain : float
         Multiplies ``d`` (1 = as written, 0 = no disturbance).
+    disturbance_frequency_scale : float
+        Time scale ``s`` of the disturbance: the true plant sees ``d(x, s t)``, so
+        every sinusoid of ``t`` in ``d`` has its frequency multiplied by ``s``.
+    model_error : float
+        Relative parametric error of the true plant against the model, for plants
+        listing ``"model_error"`` in :attr:`uses` (its meaning is the plant's).
+    gain_determinant : float
+        ``det G`` level for plants listing ``"gain_determinant"`` in :attr:`uses`.
+
+    Raises
+    ------
+    ConfigError
+        A plant-specific parameter is set away from its neutral value
+        (:data:`PLANT_PARAMETER_NEUTRAL`) on a plant that does not use it.
     """
 
     name = "plant"
     n: int = 0
     m: int = 0
+    #: the plant-specific parameters (keys of :data:`PLANT_PARAMETER_NEUTRAL`) this plant uses
+    uses: tuple[str, ...] = ()
 
-    def __init__(self, uncertainty_gain: float = 1.0, disturbance_gain: float = 1.0) -> None:
+    def __init__(self, uncertainty_gain: float = 1.0, disturbance_gain: float = 1.0,
+                 disturbance_frequency_scale: float = 1.0, model_error: float = 0.0,
+                 gain_determinant: float = 1.0) -> None:
         self.uncertainty_gain = float(uncertainty_gain)
         self.disturbance_gain = float(disturbance_gain)
+        self.disturbance_frequency_scale = float(disturbance_frequency_scale)
+        self.model_error = float(model_error)
+        self.gain_determinant = float(gain_determinant)
+        for pname, neutral in PLANT_PARAMETER_NEUTRAL.items():
+            if pname not in self.uses and getattr(self, pname) != neutral:
+                users = ", ".join(sorted(k for k, c in BUILTIN_PLANTS.items() if pname in getattr(c, "uses", ()))) or "none"
+                raise ConfigError(f"plant {self.name!r} has no parameter {pname} (leave it at {neutral:g}); "
+                                  f"built-in plants that use it: {users}")
 
     def F(self, x: Array) -> Array:
         """Known drift ``F(x)``, shape (m,)."""
@@ -61,20 +103,31 @@ class Plant:
         """Unknown model uncertainty ``dF(x)`` (unscaled), shape (m,)."""
         return np.zeros(self.m)
 
+    def delta_G(self, x: Array) -> Array:
+        """Unknown input-gain error ``dG(x)`` (unscaled), shape (m, m); zero in eq. (3)."""
+        return np.zeros((self.m, self.m))
+
     def d(self, x: Array, t: float) -> Array:
         """Unknown external disturbance ``d(x, t)`` (unscaled), shape (m,)."""
         return np.zeros(self.m)
 
-    def true_lumped(self, x: Array, t: float) -> Array:
-        """``gain_dF * dF(x) + gain_d * d(x, t)``, shape (m,): what the observer should find."""
-        return self.uncertainty_gain * self.delta_F(x) + self.disturbance_gain * self.d(x, t)
+    def true_lumped(self, x: Array, t: float, u: Array | None = None) -> Array:
+        """What the observer should find, shape (m,).
+
+        ``gain_dF (dF(x) + dG(x) u) + gain_d d(x, s t)``; the ``dG u`` term is
+        included only when the applied input ``u`` (m,) is given.
+        """
+        unc = self.delta_F(x)
+        if u is not None:
+            unc = unc + self.delta_G(x) @ u
+        return self.uncertainty_gain * unc + self.disturbance_gain * self.d(x, self.disturbance_frequency_scale * t)
 
     def dynamics(self, t: float, x: Array, u: Array) -> Array:
         """State derivative of eq. (3), shape (n*m,), for applied input ``u`` (m,)."""
         m = self.m
         dx = np.empty_like(x)
         dx[:-m] = x[m:]
-        dx[-m:] = self.F(x) + self.G(x) @ u + self.true_lumped(x, t)
+        dx[-m:] = self.F(x) + self.G(x) @ u + self.true_lumped(x, t, u)
         return dx
 
 
@@ -126,27 +179,107 @@ BUILTIN_PLANTS: dict[str, Callable[..., Plant]] = {
 ENTRY_POINT_GROUP = "dobc_ros.plants"
 
 
+def _entry_points() -> dict[str, Any]:
+    return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def plant_names() -> list[str]:
+    """Names of the built-in and entry-point plants, without importing any plug-in."""
+    return sorted(set(BUILTIN_PLANTS) | set(_entry_points()))
+
+
 def available_plants() -> dict[str, Callable[..., Plant]]:
-    """Built-in plants plus those registered under the ``dobc_ros.plants`` entry point."""
-    found: dict[str, Callable[..., Plant]] = dict(BUILTIN_PLANTS)
-    for ep in entry_points(group=ENTRY_POINT_GROUP):
-        if ep.name not in found:
-            found[ep.name] = ep.load()
-    return found
+    """Built-in plants plus those registered under the ``dobc_ros.plants`` entry point (all loaded)."""
+    return {name: _load(name) for name in plant_names()}
 
 
-def make_plant(name: str, n: int, m: int, **kwargs: Any) -> Plant:
-    """Build the plant called ``name`` and check it has the configured orders.
+def _load(name: str) -> Callable[..., Plant]:
+    if name in BUILTIN_PLANTS:
+        return BUILTIN_PLANTS[name]
+    eps = _entry_points()
+    if name not in eps:
+        raise ConfigError(f"unknown plant {name!r}; available: {', '.join(plant_names())}")
+    try:
+        loaded: Callable[..., Plant] = eps[name].load()
+        return loaded
+    except Exception as exc:  # noqa: BLE001 - any failure of a plug-in's import is reported as a config error
+        raise ConfigError(f"plant {name!r}: entry point {eps[name].value!r} of group {ENTRY_POINT_GROUP} "
+                          f"failed to load: {type(exc).__name__}: {exc}") from None
+
+
+def check_plant(plant: Plant, x: Array, t: float = 0.0) -> None:
+    """Evaluate every term of ``plant`` once at ``(x, t)`` and check shapes and finiteness.
+
+    Parameters
+    ----------
+    plant : Plant
+    x : ndarray, shape (n*m,)
+        A state at which the terms are defined (the configured ``x(0)``).
+    t : float
+        Time [s].
 
     Raises
     ------
     ConfigError
-        Unknown name, or the plant's ``n``/``m`` differ from the configured ones.
+        A term has the wrong shape, is not finite, or raises.
     """
-    plants = available_plants()
-    if name not in plants:
-        raise ConfigError(f"unknown plant {name!r}; available: {', '.join(sorted(plants))}")
-    plant = plants[name](**kwargs)
+    n, m = plant.n, plant.m
+    x = np.asarray(x, dtype=float)
+    if x.shape != (n * m,):
+        raise ConfigError(f"plant {plant.name!r}: the check state has shape {x.shape}, expected ({n * m},) = (n*m,)")
+    u = np.zeros(m)
+    terms: list[tuple[str, Callable[[], Any], tuple[int, ...]]] = [
+        ("F(x)", lambda: plant.F(x), (m,)),
+        ("G(x)", lambda: plant.G(x), (m, m)),
+        ("dF(x)", lambda: plant.delta_F(x), (m,)),
+        ("dG(x)", lambda: plant.delta_G(x), (m, m)),
+        ("d(x, t)", lambda: plant.d(x, t), (m,)),
+        ("dynamics(t, x, u)", lambda: plant.dynamics(t, x, u), (n * m,)),
+    ]
+    for label, term, shape in terms:
+        try:
+            value = np.asarray(term(), dtype=float)
+        except ConfigError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - a plug-in may raise anything; report it as a config error
+            raise ConfigError(f"plant {plant.name!r}: {label} raised {type(exc).__name__}: {exc} at x = {x.tolist()}") from None
+        if value.shape != shape:
+            raise ConfigError(f"plant {plant.name!r}: {label} has shape {value.shape}, but n={n}, m={m} need {shape}")
+        if not np.all(np.isfinite(value)):
+            raise ConfigError(f"plant {plant.name!r}: {label} is not finite at x = {x.tolist()}")
+
+
+def make_plant(name: str, n: int, m: int, x0: Array | None = None, **kwargs: Any) -> Plant:
+    """Build the plant called ``name`` and check it against the configured orders.
+
+    Parameters
+    ----------
+    name : str
+        Built-in name or ``dobc_ros.plants`` entry-point name.
+    n, m : int
+        Configured order and number of outputs.
+    x0 : ndarray, shape (n*m,), optional
+        State at which :func:`check_plant` evaluates the terms once (default zeros).
+    **kwargs
+        Passed to the plant's constructor (:class:`Plant` parameters).
+
+    Raises
+    ------
+    ConfigError
+        Unknown name, a plug-in that fails to load or is not a :class:`Plant`,
+        the plant's ``n``/``m`` differ from the configured ones, or a term of the
+        wrong shape.
+    """
+    factory = _load(name)
+    try:
+        plant = factory(**kwargs)
+    except ConfigError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - a plug-in constructor may raise anything
+        raise ConfigError(f"plant {name!r} could not be constructed: {type(exc).__name__}: {exc}") from None
+    if not isinstance(plant, Plant):
+        raise ConfigError(f"plant {name!r} is a {type(plant).__name__}, not a dobc_ros.core.plants.Plant subclass")
     if (plant.n, plant.m) != (n, m):
         raise ConfigError(f"plant {name!r} has n={plant.n}, m={plant.m} but the parameters say n={n}, m={m}")
+    check_plant(plant, np.zeros(n * m) if x0 is None else np.asarray(x0, dtype=float))
     return plant

@@ -53,6 +53,7 @@ class AdaptiveFuzzyControllerNode(DobcNode):
         v = self.values
         self.n, self.m = int(v["n"]), int(v["m"])
         self.T = period(v)
+        self.T_ns = int(round(1e9 * self.T))
         self.ctrl = build_controller(v)
         self.lockstep = v["time_mode"] == "lockstep"
         self.labels = {
@@ -118,15 +119,16 @@ class AdaptiveFuzzyControllerNode(DobcNode):
             vals = vals.reshape(self.n + 1, self.m)
         if not self.lockstep:
             prev = self.latest.get(topic)
-            if prev is not None and s < prev[0]:
-                self.reject(topic, f"stamp {s} ns goes backwards (newest {prev[0]} ns)")
-                return
-            self.latest[topic] = (s, vals, time.monotonic())
+            if self.realtime_stamp_ok(topic, s, prev[0] if prev else None, self.T_ns):
+                self.latest[topic] = (s, vals, time.monotonic())
             return
-        if s <= self.last_stamp:
-            if s == self.last_stamp and topic == TOPIC_STATE:
+        kind = self.lockstep_stamp(topic, s, self.last_stamp if self.last_stamp >= 0 else None, self.T_ns)
+        if kind == "repeat":
+            if topic == TOPIC_STATE:
                 for tp, m in self.last_msgs:
                     self.pubs[tp].publish(m)  # a re-sent state: repeat our answer
+            return
+        if kind is None:
             return
         box = self.inbox[topic]
         box[s] = vals

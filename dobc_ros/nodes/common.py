@@ -278,6 +278,34 @@ class DobcNode(Node):
         self.rejected[key] = self.rejected.get(key, 0) + 1
         self.ratelog.warn(key, f"rejected message on {topic}: {why}")
 
+    def lockstep_stamp(self, topic: str, stamp: int, last: int | None, period_ns: int) -> str | None:
+        """Classify a lockstep stamp against the last processed one.
+
+        Returns ``"new"`` (the first sample seen, or exactly one period after ``last``),
+        ``"repeat"`` (== ``last``: a re-send, answer it again) or ``None`` for anything
+        else, which is counted: older samples quietly, jumps ahead as rejections.
+        """
+        if last is None or stamp == last + period_ns:
+            return "new"
+        if stamp == last:
+            return "repeat"
+        if stamp < last:
+            self.rejected[f"{topic}: old sample"] = self.rejected.get(f"{topic}: old sample", 0) + 1
+            return None
+        self.reject(topic, f"stamp skips ahead: {stamp} ns, expected {last + period_ns} ns")
+        return None
+
+    def realtime_stamp_ok(self, topic: str, stamp: int, newest: int | None, period_ns: int) -> bool:
+        """Real time: a stamp must advance past the newest one and not lie more than 5 periods in the future."""
+        if newest is not None and stamp <= newest:
+            self.reject(topic, f"stamp {'repeats' if stamp == newest else 'goes backwards'}: {stamp} ns, newest {newest} ns")
+            return False
+        now = self.get_clock().now().nanoseconds
+        if stamp > now + 5 * period_ns:
+            self.reject(topic, f"stamp from the future: {stamp} ns is {(stamp - now) * 1e-6:.3f} ms ahead of now")
+            return False
+        return True
+
     def set_status(self, level: bytes, message: str) -> None:
         """Set the diagnostic level and message (logged when it changes)."""
         if message != self.diag_message:

@@ -79,17 +79,17 @@ class DisturbanceObserverNode(DobcNode):
             self.reject(TOPIC_STATE, str(exc))
             return
         if not self.lockstep:
-            if self.latest_state is not None and s <= self.latest_state[0]:
-                self.reject(TOPIC_STATE, f"stamp {s} ns does not advance past {self.latest_state[0]} ns")
-                return
-            self.latest_state = (s, x, time.monotonic())
+            if self.realtime_stamp_ok(TOPIC_STATE, s, self.latest_state[0] if self.latest_state else None, self.T_ns):
+                self.latest_state = (s, x, time.monotonic())
             return
-        if self.prev is not None and s == self.prev[0]:
-            if self.last_msg is not None:
+        last = self.pending[0] if self.pending is not None else (self.prev[0] if self.prev is not None else None)
+        kind = self.lockstep_stamp(TOPIC_STATE, s, last, self.T_ns)
+        if kind == "repeat":
+            if self.pending is None and self.last_msg is not None:
                 self.pub.publish(self.last_msg)  # a re-sent state: repeat our answer
             return
-        if self.prev is not None and s < self.prev[0]:
-            return  # an old sample
+        if kind is None:
+            return
         if self.prev is None:
             self.process(s, x, None)
             return
@@ -103,7 +103,8 @@ class DisturbanceObserverNode(DobcNode):
             self.reject(self.drive_topic, str(exc))
             return
         if not self.lockstep:
-            self.latest_drive = (s, b, time.monotonic())
+            if self.realtime_stamp_ok(self.drive_topic, s, self.latest_drive[0] if self.latest_drive else None, self.T_ns):
+                self.latest_drive = (s, b, time.monotonic())
             return
         self.drives[s] = b
         if len(self.drives) > 64:

@@ -29,12 +29,13 @@ class ReferenceGenerator(DobcNode):
         v = self.values
         self.n, self.m = int(v["n"]), int(v["m"])
         self.T = period(v)
+        self.T_ns = int(round(1e9 * self.T))
         self.ref = build_reference(v)
         self.lockstep = v["time_mode"] == "lockstep"
         self.labels = reference_labels(self.n, self.m)
         self.state_labels = state_labels(self.n, self.m)
         self.pub = self.create_publisher(JointState, TOPIC_REFERENCE, LOOP_QOS)
-        self.create_subscription(JointState, TOPIC_STATE, self.on_state, LOOP_QOS)
+        self.state_sub = self.create_subscription(JointState, TOPIC_STATE, self.on_state, LOOP_QOS)
         self.t0: int | None = None
         self.last: tuple[int, JointState] | None = None
         if not self.lockstep:
@@ -57,15 +58,16 @@ class ReferenceGenerator(DobcNode):
         except MessageError as exc:
             self.reject(TOPIC_STATE, str(exc))
             return
-        if self.t0 is None:
-            self.t0 = s
         if not self.lockstep:
+            if self.t0 is None:
+                self.t0 = s
+                self.destroy_subscription(self.state_sub)  # real time needs only the plant's t = 0
             return
-        if self.last is not None and s <= self.last[0]:
-            if s == self.last[0]:
-                self.pub.publish(self.last[1])  # a re-sent state: repeat our answer
-            return
-        self.publish_at(s, s * 1e-9)
+        kind = self.lockstep_stamp(TOPIC_STATE, s, self.last[0] if self.last else None, self.T_ns)
+        if kind == "repeat" and self.last is not None:
+            self.pub.publish(self.last[1])  # a re-sent state: repeat our answer
+        elif kind == "new":
+            self.publish_at(s, s * 1e-9)
 
     def realtime_tick(self) -> None:
         if self.t0 is None:

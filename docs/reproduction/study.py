@@ -511,7 +511,17 @@ def section_working(quick: bool, jobs: int, plots: bool) -> dict:
     a, b = runs["sampled 1 kHz"], runs["continuous"]
     n = min(len(a["data"]), len(b["data"]))
     ea, eb = a["data"][:n, 7:9], b["data"][:n, 7:9]
-    print(f"  sampled vs continuous: max |e_sampled - e_continuous| = {f3(np.abs(ea - eb).max(0))}")
+    print(f"  sampled vs continuous: max |e_sampled - e_continuous| = {np.abs(ea - eb).max(0)}")
+    k0, g = WORKING["k"][0], WORKING["gamma"]
+    print(f"  double-counted fuzzy term: W(0)^T phi = 0.2 for each output (uniform W, sum phi = 1) is not"
+          f" seen by the observer, so it leaves a bias e -> W^T phi/(k0 gamma) = {0.2 / (k0 * g):.4f};"
+          f" measured mean e (t>=5) = {f3(a['mean5'])}")
+    for lab, ov in (("W0 = 0", dict(ov_file, initial_weights=[0.0])), ("use_fuzzy = false", dict(ov_file, use_fuzzy=False))):
+        mm = _job((ov, "sampled", DUR))
+        print(f"    {lab:18s}: mean e (t>=5) = {f3(mm['mean5'])}, max|e| t>=5 = {f3(mm['emax5'])},"
+              f" RMS = {f3(mm['rms5'])}, max||W|| = {mm['wmax']:.4f}")
+    print(f"  ||W|| with the printed W0 = 0.2: from {a['data'][0, -1]:.4f} to {a['wend']:.4f}"
+          f" (sigma-modification time constant 1/(Lambda beta) = {1 / (0.01 * 0.002):.0f} s); Fig. 6 shows 0..0.1")
     if plots:
         plot_working(runs)
     return runs
@@ -564,19 +574,23 @@ def plot_literal(res: dict, nosat: dict) -> None:
         d, c = res[mode]["data"], res[mode]["columns"]
         t = d[:, 0]
         g = lambda p: d[:, [c.index(f"{p}_1"), c.index(f"{p}_2")]]  # noqa: E731
-        ax[0].plot(t, g("e"), ls)
-        ax[1].plot(t, g("v"), ls)
-        ax[2].plot(t, g("dhat"), ls)
-        ax[3].plot(t, [np.linalg.det(P.G(x)) for x in d[:, 1:5]], ls)
+        for j in range(2):
+            lab = f"{j + 1} {mode}"
+            ax[0].plot(t, g("e")[:, j], ls, color=f"C{j}", label=f"e{lab}")
+            ax[1].plot(t, g("v")[:, j], ls, color=f"C{j}", label=f"v{lab}")
+            ax[2].plot(t, g("dhat")[:, j], ls, color=f"C{j}", label=f"Dhat{lab}")
+        ax[3].plot(t, [np.linalg.det(P.G(x)) for x in d[:, 1:5]], ls, color="k")
     d = nosat["data"]
     ax[2].plot(d[:, 0], d[:, 15:17], ":", color="k", lw=1)
     ax[0].set_ylabel("e = yd - y")
     ax[1].set_ylabel("demand v"); ax[1].set_yscale("symlog", linthresh=2)
     ax[2].set_ylabel("Dhat"); ax[2].set_yscale("symlog", linthresh=1)
-    ax[3].set_ylabel("det G(x)"); ax[3].set_xlabel("t [s]")
-    ax[1].axhspan(-2, 1.8, color="0.85")
-    ax[0].set_title("Literal Section 6: solid sampled, dashed continuous (1,2 = outputs/inputs);\n"
-                    "dotted black in Dhat panel = no saturation (diverges at 0.53 s)")
+    ax[3].set_ylabel("det G(x)"); ax[3].set_xlabel("t [s]"); ax[3].set_yscale("symlog", linthresh=0.01)
+    for a_ in ax[:3]:
+        a_.legend(fontsize=7, ncol=2)
+    ax[1].axhspan(-2, 1.8, color="0.85", label="band of u1")
+    ax[0].set_title("Literal Section 6 (solid sampled, dashed continuous); dotted black in the\n"
+                    "Dhat panel: same settings without saturation (sampled, diverges at 0.53 s)", fontsize=10)
     fig.tight_layout()
     fig.savefig(OUT / "fig_literal_failure.png", dpi=90)
     plt.close(fig)
@@ -587,8 +601,12 @@ def plot_reference(ra: dict) -> None:
     t = ra["t"]
     fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
     ax[0].plot(t, ra["det"]); ax[0].axhline(0, color="k", lw=0.5); ax[0].set_ylabel("det G(yd, yd')")
-    ax[1].plot(t, ra["ustar"]); ax[1].set_yscale("symlog", linthresh=2)
-    ax[1].axhspan(-2, 1.8, color="C0", alpha=0.15); ax[1].axhspan(-1.5, 1.2, color="C1", alpha=0.15)
+    ax[1].plot(t, ra["ustar"][:, 0], color="C0", label="u1*")
+    ax[1].plot(t, ra["ustar"][:, 1], color="C1", label="u2*")
+    ax[1].set_yscale("symlog", linthresh=2)
+    ax[1].axhspan(-2, 1.8, color="C0", alpha=0.15, label="printed band u1")
+    ax[1].axhspan(-1.5, 1.2, color="C1", alpha=0.15, label="printed band u2")
+    ax[1].legend(fontsize=7, ncol=2)
     ax[1].set_ylabel("u* = G^-1(yd''-F-dF-d)")
     ts = np.arange(0, DUR + 1e-9, 0.01)
     ax[2].plot(ts, shortfall(ts, LO0, HI0), label="printed band")
@@ -614,14 +632,16 @@ def plot_working(runs: dict) -> None:
             ax[1].plot(t, g("yd")[:, 1], "k", lw=1, label="y2d")
         ax[0].plot(t, d[:, 1], ls, label=f"y1 {label}")
         ax[1].plot(t, d[:, 2], ls, label=f"y2 {label}")
-        ax[2].plot(t, g("e"), ls)
+        ax[2].plot(t, g("e")[:, 0], ls, color="C2", label=f"e1 {label}")
+        ax[2].plot(t, g("e")[:, 1], ls, color="C3", label=f"e2 {label}")
         ax[3].plot(t, g("u")[:, 0], ls)
         ax[4].plot(t, g("u")[:, 1], ls)
         ax[5].plot(t, d[:, c.index("w_norm")], ls)
-    ax[0].legend(fontsize=7); ax[1].legend(fontsize=7)
+    ax[0].legend(fontsize=7); ax[1].legend(fontsize=7); ax[2].legend(fontsize=7, ncol=2)
     ax[2].set_ylabel("e1, e2"); ax[2].axhline(0.2, color="k", lw=0.5); ax[2].axhline(-0.3, color="k", lw=0.5)
     ax[3].set_ylabel("u1 (applied)"); ax[4].set_ylabel("u2 (applied)"); ax[5].set_ylabel("||W||")
-    ax[0].set_title("Working config: analogues of Figs 1-6 (solid sampled, dashed continuous)")
+    fig.suptitle("config/paper_sec5_working.yaml: analogues of Figs 1-6 (solid sampled 1 kHz, dashed continuous);"
+                 " e panel lines at +0.2 / -0.3 = Fig. 3 range", fontsize=9)
     for a in ax[4:]:
         a.set_xlabel("t [s]")
     fig.tight_layout()
