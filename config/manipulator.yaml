@@ -15,8 +15,8 @@
 /**/plant_simulator:
   ros__parameters:
     initial_state: [0.0, 0.0, 0.0, 0.0]         # at rest, q = 0; the reference starts at q2d(0) = 0.38 rad
-    saturation_lower: [-12.0, -4.0]              # torque limits [N m]; they bind during the transient and at the peaks
-    saturation_upper: [12.0, 4.0]
+    saturation_lower: [-20.0, -8.0]              # torque limits [N m]; they bind during the first 1.4 s (docs/ABLATIONS.md)
+    saturation_upper: [20.0, 8.0]
     integration_step: 0.001
     uncertainty_gain: 1.0
     disturbance_gain: 1.0

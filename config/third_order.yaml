@@ -11,8 +11,8 @@
 /**/plant_simulator:
   ros__parameters:
     initial_state: [0.2, -0.1, 0.0, 0.0, 0.0, 0.0]
-    saturation_lower: [-3.0, -3.0]
-    saturation_upper: [3.0, 3.0]
+    saturation_lower: [-1.0, -1.0]              # binds on u2 during the first 0.5 s
+    saturation_upper: [1.0, 1.0]
     integration_step: 0.001
     uncertainty_gain: 1.0
     disturbance_gain: 1.0

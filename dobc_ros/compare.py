@@ -235,7 +235,7 @@ def command(configs: Sequence[str], output: str, duration: float = 25.0, mode: s
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Console entry point."""
-    a = parser().parse_args(argv)
+    a = parser().parse_intermixed_args(argv)  # configs may come after options
     return command(a.configs, a.output, a.duration, a.mode, a.transient, a.ablations, a.set, a.workers, a.save_runs, a.quiet)
 
 

@@ -111,7 +111,7 @@ class Launch:
         if self.record:
             if Path(self.record).exists():
                 raise LaunchError(f"bag {self.record} exists already, not overwriting")
-            self._spawn(RECORDER, [sys.executable, "-m", "msg_tools.cli", "bag", "record", "-o", self.record, "-a"])
+            self._spawn(RECORDER, [sys.executable, "-m", "msg_tools.cli", "bag", "record", "-o", self.record, "-a", "--timeout", "60"])
         for name in self.entries:
             self._spawn(name, self._cmd(name))
 

@@ -235,7 +235,7 @@ def parser() -> argparse.ArgumentParser:
     topic.required = True
     t = topic.add_parser("list", help="list the topics")
     t.add_argument("-t", "--show-types", action="store_true", help="print the types too")
-    t.add_argument("-a", "--include-hidden-topics", action="store_true", help="list hidden topics too")
+    t.add_argument("--include-hidden-topics", action="store_true", help="list hidden topics too")
     t.add_argument("--spin-time", type=_positive(float), default=1.0, help="seconds of discovery before listing (default 1)")
     t.set_defaults(run=lambda a: topic_list(a.show_types, a.spin_time, a.include_hidden_topics))
     t = topic.add_parser("echo", help="print messages (YAML, as ros2 topic echo)")

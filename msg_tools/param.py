@@ -151,20 +151,20 @@ def matching_sections(doc: Any, node: str) -> dict[str, Any]:
 
     Raises
     ------
-    UsageError
+    ToolError
         Not a parameters file, or no section matches ``node``.
     """
     if not isinstance(doc, Mapping) or not doc:
-        raise UsageError("not a ROS 2 parameters file (expected '<node>: ros__parameters:')")
+        raise ToolError("not a ROS 2 parameters file (expected '<node>: ros__parameters:')")
     wild: list[Mapping[str, Any]] = []
     exact: list[Mapping[str, Any]] = []
     for key, body in doc.items():
         if not isinstance(body, Mapping) or "ros__parameters" not in body:
-            raise UsageError(f"section {key!r} has no 'ros__parameters' mapping")
+            raise ToolError(f"section {key!r} has no 'ros__parameters' mapping")
         if _pattern(str(key)).fullmatch(node):
             (wild if "*" in str(key) else exact).append(body["ros__parameters"] or {})
     if not wild and not exact:
-        raise UsageError(f"no section for {node} (sections: {', '.join(map(str, doc))})")
+        raise ToolError(f"no section for {node} (sections: {', '.join(map(str, doc))})")
     merged: dict[str, Any] = {}
     for params in wild + exact:
         merged.update(flatten(params))

@@ -5,10 +5,10 @@ import sys
 import numpy as np
 import rclpy
 from numpy.testing import assert_allclose
+from test_nodes_live import PAPER, run_lockstep
 
 from dobc_ros.core.config import load_params_file, validate
 from dobc_ros.core.simulate import simulate
-from test_nodes_live import PAPER, run_lockstep
 
 
 def test_rclpy_version_is_reported(capsys):

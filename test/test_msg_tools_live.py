@@ -263,7 +263,6 @@ def test_signal_loses_nothing_received(tmp_path, sig):
 
 def test_param_set_get_dump_load_on_a_live_controller(tmp_path):
     from dobc_ros.core.config import load_params_file
-    from dobc_ros.core.errors import ConfigError
 
     dump = tmp_path / "ctrl.yaml"
     with Processes(logdir=tmp_path) as procs:
@@ -296,12 +295,7 @@ def test_param_set_get_dump_load_on_a_live_controller(tmp_path):
         procs.start("restarted", node_cmd("adaptive_fuzzy_controller", "--params-file", str(dump)))
         assert ok("get", CTRL, "gamma").stdout == "Double value is: 60.0\n"
         assert procs.procs["restarted"].poll() is None, procs.log("restarted")
-    try:
-        values = load_params_file(dump)
-    except ConfigError as exc:
-        if any(b in str(exc) for b in ("use_sim_time", "start_type_description_service")):
-            pytest.xfail(f"dobc_ros.core.config.load_params_file refuses rclpy's own parameters in a dump: {exc}")
-        raise
+    values = load_params_file(dump)  # dobc-sim reads a node's dump too (rclpy's own parameters are skipped)
     assert values["gamma"] == 60.0 and values["k"] == [150.0]
 
 

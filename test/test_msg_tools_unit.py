@@ -76,6 +76,16 @@ def test_echo_bad_field_is_a_usage_error(field):
         topic.parse_field("..")
 
 
+def test_echo_field_checked_on_a_default_message_tolerates_empty_sequences():
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    assert topic.select_field(DiagnosticArray(), ["status", "0", "name"], prototype=True) is None
+    with pytest.raises(UsageError, match="out of range"):
+        topic.select_field(DiagnosticArray(), ["status", "0", "name"])
+    with pytest.raises(UsageError, match="no 'nope'"):
+        topic.select_field(DiagnosticArray(), ["nope"], prototype=True)
+
+
 def test_echo_nested_sequences_strings_and_special_floats():
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
@@ -199,9 +209,9 @@ def test_load_sections_match_like_rcl():
            "ctrl": {"ros__parameters": {"e": 5}}}
     assert param.matching_sections(doc, "/dobc/ctrl") == {"a": 2, "b": 3, "c": 3}  # the exact section wins
     assert param.matching_sections(doc, "/ctrl") == {"a": 1, "b": 1, "e": 5}
-    with pytest.raises(UsageError, match="no section"):
+    with pytest.raises(ToolError, match="no section"):
         param.matching_sections({"/x": {"ros__parameters": {}}}, "/dobc/ctrl")
-    with pytest.raises(UsageError, match="ros__parameters"):
+    with pytest.raises(ToolError, match="ros__parameters"):
         param.matching_sections({"/x": {"gamma": 1}}, "/x")
 
 

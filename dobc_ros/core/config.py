@@ -127,6 +127,10 @@ def defaults() -> dict[str, Any]:
 
 # --------------------------------------------------------------------------- files
 
+#: parameters every rclpy node has; a parameters file may carry them (a `param dump` always does)
+RCL_PARAMETERS = ("use_sim_time", "start_type_description_service", "start_parameter_event_publisher")
+
+
 def load_params_file(path: str | Path) -> dict[str, Any]:
     """Read a ROS 2 parameters YAML file and merge all its sections.
 
@@ -153,6 +157,8 @@ def load_params_file(path: str | Path) -> dict[str, Any]:
         if not isinstance(body, dict) or "ros__parameters" not in body:
             raise ConfigError(f"config {p}: section {section!r} has no 'ros__parameters' mapping")
         for name, value in _flatten(body["ros__parameters"] or {}).items():
+            if name in RCL_PARAMETERS or name.startswith("qos_overrides."):
+                continue  # rclpy's own (every `param dump` has them): the nodes handle them, dobc-sim ignores them
             if name not in SCHEMA:
                 raise ConfigError(f"config {p}: unknown parameter {name!r} in section {section!r}")
             if name in merged and merged[name] != value:

@@ -14,8 +14,6 @@ membership underflows to zero in floating point.
 
 from __future__ import annotations
 
-import itertools
-
 import numpy as np
 from numpy.typing import NDArray
 
@@ -58,18 +56,16 @@ class FuzzySystem:
         self.centres = c
         self.widths = w
         self.layout = layout
-        if layout == "diagonal":
-            self._index = np.tile(np.arange(c.size)[:, None], (1, self.n_inputs))
-        else:
-            self._index = np.array(list(itertools.product(range(c.size), repeat=self.n_inputs)))
-        # per rule and input: centre and 1/(2 sigma^2)
-        self._c = c[self._index]
-        self._a = 0.5 / (w[self._index] ** 2)
+        self._n_rules = c.size if layout == "diagonal" else c.size ** self.n_inputs
+        # per set: centre (as a column) and 1/(2 sigma^2)
+        self._c_col = c[:, None]
+        self._a_set = 0.5 / w ** 2
+        self._a_col = self._a_set[:, None]
 
     @property
     def n_rules(self) -> int:
         """Number of rules ``r``."""
-        return int(self._index.shape[0])
+        return int(self._n_rules)
 
     def memberships(self, z: Array) -> Array:
         """Membership values ``mu_j(z_i)``, shape (s, l), eq. (5) factors."""
@@ -78,6 +74,16 @@ class FuzzySystem:
 
     def basis(self, z: Array) -> Array:
         """Normalised fuzzy basis ``phi(z)``, eq. (5).
+
+        Both layouts work on the ``(s, l)`` table of log-memberships
+        ``-(z_i - c_k)^2 / (2 sigma_k^2)`` rather than on the ``(r, l)`` table
+        of rule factors:
+
+        * diagonal: rule ``k`` sums row ``k`` of the table;
+        * grid: the normalised product over every combination factorises,
+          ``phi = kron(p_1, ..., p_l)`` with ``p_i`` input ``i``'s memberships
+          normalised over its sets, so the cost is ``O(s l + r)`` instead of
+          ``O(r l)``. Each ``p_i`` is a soft-max, so no factor underflows to 0/0.
 
         Parameters
         ----------
@@ -89,11 +95,18 @@ class FuzzySystem:
         ndarray, shape (r,)
             Non-negative, sums to 1.
         """
-        z = np.asarray(z, dtype=float)
-        logact = -np.sum(self._a * (z[None, :] - self._c) ** 2, axis=1)
-        logact -= logact.max()
-        act = np.exp(logact)
-        return act / act.sum()
+        d = np.asarray(z, dtype=float) - self._c_col          # (s, l)
+        logmu = self._a_col * (d * d)                          # minus the log-memberships
+        if self.layout == "diagonal":
+            logact = logmu.sum(axis=1)
+            act = np.exp(logact.min() - logact)
+            return act / act.sum()
+        p = np.exp(logmu.min(axis=0) - logmu)                  # (s, l), column maxima 1
+        p /= p.sum(axis=0)
+        phi = p[:, 0]
+        for i in range(1, self.n_inputs):
+            phi = np.multiply.outer(phi, p[:, i]).ravel()
+        return phi
 
     def output(self, W: Array, z: Array) -> Array:
         """Fuzzy approximation ``W^T phi(z)``, eq. (6); ``W`` shape (r, m), result (m,)."""

@@ -37,9 +37,10 @@ def rk4_step(f: RHS, t: float, x: Array, h: float) -> Array:
     ndarray, shape (N,)
         State at ``t + h``. Local error is O(h^5).
     """
+    half = 0.5 * h
     k1 = f(t, x)
-    k2 = f(t + 0.5 * h, x + (0.5 * h) * k1)
-    k3 = f(t + 0.5 * h, x + (0.5 * h) * k2)
+    k2 = f(t + half, x + half * k1)
+    k3 = f(t + half, x + half * k2)
     k4 = f(t + h, x + h * k3)
     return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
@@ -51,6 +52,10 @@ class LinearZOH:
     eigen-decomposition of the symmetric positive-definite ``A``; ``expm1`` keeps
     it accurate when ``A T`` is tiny (the paper's ``beta * Lambda`` is 2e-5).
 
+    The two matrices ``Phi = e^{-AT}`` and ``Gamma = A^{-1} (I - e^{-AT})`` are
+    formed once, so a call costs two products (or, for a diagonal ``A`` such as
+    the paper's ``K = 200 I`` and ``beta Lambda``, two element-wise products).
+
     Parameters
     ----------
     A : ndarray, shape (N, N)
@@ -60,19 +65,29 @@ class LinearZOH:
     """
 
     def __init__(self, A: Array, T: float) -> None:
-        lam, Q = np.linalg.eigh(np.asarray(A, dtype=float))
+        A = np.asarray(A, dtype=float)
+        lam, Q = np.linalg.eigh(A)
         if lam.min() <= 0.0:
             raise ValueError("LinearZOH needs a positive-definite matrix")
-        self._Q = Q
-        self._decay = np.exp(-lam * T)[:, None]
-        self._gain = (-np.expm1(-lam * T) / lam)[:, None]
+        decay = np.exp(-lam * T)
+        gain = -np.expm1(-lam * T) / lam
+        self.diagonal = bool(np.all(A == np.diag(np.diag(A))))
+        if self.diagonal:
+            # eigh of a diagonal matrix may permute the eigenvalues: take them from the diagonal itself
+            d = np.diag(A)
+            decay = np.exp(-d * T)
+            gain = -np.expm1(-d * T) / d
+            self.Phi, self.Gamma = np.diag(decay), np.diag(gain)
+        else:
+            self.Phi, self.Gamma = (Q * decay) @ Q.T, (Q * gain) @ Q.T
+        self._decay, self._gain = decay, gain
+        self._decay_col, self._gain_col = decay[:, None], gain[:, None]
 
     def __call__(self, x0: Array, c: Array) -> Array:
         """Return ``x(T)`` from ``x(0) = x0`` with input ``c``; shapes (N,) or (N, k)."""
-        Q = self._Q
-        x0m = np.asarray(x0, dtype=float)
-        vec = x0m.ndim == 1
-        a = Q.T @ (x0m[:, None] if vec else x0m)
-        b = Q.T @ (np.asarray(c, dtype=float)[:, None] if vec else c)
-        out = Q @ (self._decay * a + self._gain * b)
-        return out[:, 0] if vec else out
+        x0 = np.asarray(x0, dtype=float)
+        if self.diagonal:
+            if x0.ndim == 1:
+                return self._decay * x0 + self._gain * c
+            return self._decay_col * x0 + self._gain_col * c
+        return self.Phi @ x0 + self.Gamma @ np.asarray(c, dtype=float)

@@ -98,12 +98,15 @@ class DisturbanceObserver:
 
         ``periods > 1`` spans that many control periods (a real-time sample was missed).
         """
-        dhat = self.estimate(x)
+        K = self.K
+        m = self.m
+        xn = np.asarray(x, dtype=float)[-m:]
+        xn_next = np.asarray(x_next, dtype=float)[-m:]
         span = self.period * periods
-        zoh = self._zoh if periods == 1 else LinearZOH(self.K, span)
-        measured = (self._xn(x_next) - self._xn(x)) / span - self.drive_term(x, drive_input)
-        dhat_next = zoh(dhat, self.K @ measured)
-        self.zhat = dhat_next - self.K @ self._xn(x_next)
+        zoh = self._zoh if periods == 1 else LinearZOH(K, span)
+        measured = (xn_next - xn) / span - self.drive_term(x, drive_input)
+        dhat_next = zoh(self.zhat + K @ xn, K @ measured)
+        self.zhat = dhat_next - K @ xn_next
 
     def hold(self, x_next: Array, dhat: Array) -> None:
         """Move to sample ``x_next`` keeping the estimate at ``dhat`` (no drive was available)."""

@@ -66,13 +66,17 @@ class PlantStepper:
     def advance(self, t: float, x: Array, u: Array) -> Array:
         """Integrate from ``t`` over one period with ``u`` held; returns ``x(t + T)``."""
         f = self.plant.dynamics
+        held = lambda tt, xx: f(tt, xx, u)
         h = self.step
         for i in range(self.substeps):
-            x = rk4_step(lambda tt, xx: f(tt, xx, u), t + i * h, x, h)
+            x = rk4_step(held, t + i * h, x, h)
         return x
 
     def check(self, t: float, x: Array, labels: list[str]) -> None:
         """Raise DivergenceError if ``x`` is non-finite or beyond the bound."""
+        top = np.abs(x).max()
+        if top <= self.bound and top != np.inf:  # the common case in one reduction (NaN fails the comparison)
+            return
         bad = ~np.isfinite(x)
         if bad.any():
             raise DivergenceError(t, f"non-finite state {labels[int(np.argmax(bad))]}")

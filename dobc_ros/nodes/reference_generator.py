@@ -67,7 +67,7 @@ class ReferenceGenerator(DobcNode):
         if kind == "repeat" and self.last is not None:
             self.pub.publish(self.last[1])  # a re-sent state: repeat our answer
         elif kind == "new":
-            self.publish_at(s, s * 1e-9)
+            self.publish_at(s, round(s / self.T_ns) * self.T)  # t_k = k T exactly as dobc-sim computes it
 
     def realtime_tick(self) -> None:
         if self.t0 is None:

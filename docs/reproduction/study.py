@@ -351,8 +351,11 @@ def section_literal(plots: bool) -> dict:
         pred = 200.0 * (a_act - a_dem)
         obs = (d[k + 1, idx("dhat")] - d[k, idx("dhat")]) / T
         print(f"  {tt:5.2f} {f3(a_dem):>22s} {f3(a_act):>18s} {f3(pred):>22s} {f3(obs):>22s}")
-    print("  (the last two columns agree to O(KT)=0.2 because the sampled observer is the exact ZOH solution"
-          " of Dhat' = K(a_act - a_dem) - no Dhat on the right: a pure integrator while u is pinned)")
+    print(f"  (observed/predicted = (1-exp(-KT))/(KT) = {-np.expm1(-0.2) / 0.2:.3f}: the sampled observer is the exact"
+          " ZOH solution of Dhat' = K(a_act - a_dem) - no Dhat on the right: a pure integrator while u is pinned)")
+    dets = np.array([np.linalg.det(P.G(x)) for x in d[:, 1:5]])
+    ch = np.nonzero(np.diff(np.sign(dets)) != 0)[0]
+    print(f"  det G(x(t)) changes sign along the literal trajectory at t = {', '.join(f'{d[i + 1, 0]:.3f}' for i in ch)} s")
     lg = loop_gain(m)
     ev = lg["eig"]
     print(f"\n  observer loop gain eig(G S M) along the sampled literal run: fraction of samples with both"
@@ -508,6 +511,12 @@ def section_working(quick: bool, jobs: int, plots: bool) -> dict:
         r2 = "[%.3f, %.3f]" % (m["emin5s"][1], m["emax5s"][1])
         wr = "%.3f..%.3f" % (m["wmin"], m["wmax"])
         print(f"  {k:28s} {r1:>20s} {r2:>20s} {f3(m['mean5']):>16s} {f3(m['umax']):>14s} {wr:>14s}")
+    for k in labels:
+        m = runs[k]
+        if "data" in m:
+            ee = np.abs(m["data"][:, 7:9])
+            kk = ee.argmax(0)
+            print(f"  {k:28s} max|e| over 0-25 s incl. transient = {f3(ee.max(0))} at t = {f3(m['data'][kk, 0])}")
     a, b = runs["sampled 1 kHz"], runs["continuous"]
     n = min(len(a["data"]), len(b["data"]))
     ea, eb = a["data"][:n, 7:9], b["data"][:n, 7:9]

@@ -1,0 +1,148 @@
+"""Shared pieces of the benchmarks: machine description, repeat statistics, ROS process handling.
+
+Every benchmark prints a header (:func:`machine`) and its timings as min and
+median over repeats (:func:`stats`). Multi-process benchmarks run in their own
+``ROS_DOMAIN_ID`` (200-230) with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``
+and end every process they started by its PID (:class:`Procs`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import re
+import signal
+import statistics
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / "config" / "paper_sec5_working.yaml"
+NODES = ("plant_simulator", "disturbance_observer", "adaptive_fuzzy_controller", "reference_generator")
+
+
+def machine() -> dict[str, Any]:
+    """nproc, CPU model, load average and software versions of this run."""
+    model = "unknown"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import numpy
+
+    return {"nproc": os.cpu_count(), "cpu": model, "loadavg": os.getloadavg(), "python": platform.python_version(),
+            "numpy": numpy.__version__, "date": time.strftime("%Y-%m-%d %H:%M:%S %Z")}
+
+
+def header(title: str) -> None:
+    """Print the benchmark title and the machine as one JSON line."""
+    print(f"# {title}")
+    print("machine:", json.dumps(machine()))
+    sys.stdout.flush()
+
+
+def stats(samples: Sequence[float]) -> tuple[float, float]:
+    """``(min, median)`` of the samples."""
+    return min(samples), statistics.median(samples)
+
+
+def timed(fn: Callable[[], Any]) -> tuple[float, Any]:
+    """Wall time [s] of one call and its result."""
+    t0 = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t0, out
+
+
+def percentiles(values: Sequence[float]) -> dict[str, float]:
+    """p50, p99 and max."""
+    import numpy as np
+
+    a = np.asarray(values, dtype=float)
+    if a.size == 0:
+        return {"p50": float("nan"), "p99": float("nan"), "max": float("nan")}
+    return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
+
+
+def ros_env(domain_id: int, executor: str | None = None) -> dict[str, str]:
+    """The environment of one multi-process run: own domain, localhost discovery, unbuffered output."""
+    if not 200 <= domain_id <= 230:
+        raise ValueError("benchmarks use ROS_DOMAIN_ID 200-230")
+    env = dict(os.environ)
+    env.update(ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", PYTHONUNBUFFERED="1")
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    if executor is not None:
+        env["DOBC_EXECUTOR"] = executor
+    return env
+
+
+def node_cmd(name: str, *ros_args: str) -> list[str]:
+    """Command line of one node (as ``dobc-launch`` starts it)."""
+    return [sys.executable, "-m", f"dobc_ros.nodes.{name}", "--ros-args", "-r", "__ns:=/dobc", *ros_args]
+
+
+class Procs:
+    """Child processes of one run; each is ended by its PID (SIGINT, then SIGKILL) on exit."""
+
+    def __init__(self, env: dict[str, str], logdir: Path) -> None:
+        self.env = env
+        self.logdir = logdir
+        logdir.mkdir(parents=True, exist_ok=True)
+        self.procs: dict[str, subprocess.Popen[bytes]] = {}
+
+    def start(self, name: str, cmd: list[str]) -> subprocess.Popen[bytes]:
+        out = open(self.logdir / f"{name}.log", "wb")
+        p = subprocess.Popen(cmd, env=self.env, stdout=out, stderr=subprocess.STDOUT, cwd=ROOT, start_new_session=True)
+        self.procs[name] = p
+        return p
+
+    def log(self, name: str) -> str:
+        return (self.logdir / f"{name}.log").read_text(errors="replace")
+
+    def stop(self, name: str, timeout: float = 5.0) -> int | None:
+        p = self.procs[name]
+        if p.poll() is None:
+            p.send_signal(signal.SIGINT)
+            try:
+                p.wait(timeout)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait(5)
+        return p.returncode
+
+    def __enter__(self) -> Procs:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for name in list(self.procs):
+            self.stop(name)
+
+
+def wait_for(predicate: Callable[[], bool], timeout: float, interval: float = 0.05) -> bool:
+    """Poll ``predicate`` until true or ``timeout`` seconds pass."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        time.sleep(interval)
+    return predicate()
+
+
+_LOG_STAMP = re.compile(r"\[(\d+\.\d+)\]")
+
+
+def log_time(log: str, needle: str) -> float | None:
+    """The rclpy log timestamp [s] of the first line containing ``needle``."""
+    for line in log.splitlines():
+        if needle in line:
+            m = _LOG_STAMP.search(line)
+            if m:
+                return float(m.group(1))
+    return None

@@ -1,0 +1,148 @@
+"""Benchmark 1: simulator speed of ``dobc-sim --mode sampled`` against its peers, at equal accuracy.
+
+Every peer runs the same sampled-data closed loop (plant eq. (52) under a
+zero-order hold, laws updated once per control period) of the 25 s paper
+scenario at 1 kHz:
+
+* ``dobc-sim`` in process (:func:`dobc_ros.core.simulate.simulate`) and as the
+  command line (start-up, YAML, CSV writing included);
+* optionally the same code at another checkout (``--baseline-tree``, e.g. the
+  commit before an optimisation), timed in a subprocess;
+* ``bench/plain_loop.py``: a straightforward numpy loop, ``solve_ivp`` (RK45,
+  one call per period, the loosest tolerance of a ladder that is at least as
+  accurate as dobc-sim) and python-control's ``input_output_response``.
+
+Accuracy: every run is compared with a reference, the plain loop with the
+plant integrated by RK4 at ``H / 8`` (error ~8^4 smaller than at ``H``); the
+table gives the max abs difference over every CSV column and sample.
+Repeats are interleaved (peer after peer, repeat after repeat) so that the
+ratios are measured side by side on a shared machine.
+
+Usage::
+
+    python bench/sim_speed.py [--duration 25] [--repeats 5] [--baseline-tree DIR] [--json out.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import plain_loop  # noqa: E402
+from _common import CONFIG, ROOT, header, stats, timed  # noqa: E402
+
+from dobc_ros.core.config import load_params_file, validate  # noqa: E402
+from dobc_ros.core.simulate import simulate  # noqa: E402
+
+TOLERANCES = (1e-6, 1e-8, 1e-10, 1e-12)
+
+_TREE_TIMER = (
+    "import sys, time\n"
+    "from dobc_ros.core.config import load_params_file, validate\n"
+    "from dobc_ros.core.simulate import simulate\n"
+    "v, _ = validate(load_params_file(sys.argv[1]))\n"
+    "t0 = time.perf_counter(); r = simulate(v, 'sampled', float(sys.argv[2])); print(time.perf_counter() - t0)\n"
+    "import numpy as np; np.save(sys.argv[3], r.data)\n"
+)
+
+
+def tree_run(tree: Path, config: Path, duration: float, out: Path) -> tuple[float, np.ndarray]:
+    """``simulate()`` of another checkout, timed inside its own process; returns (seconds, data)."""
+    env = {"PYTHONPATH": str(tree), "PATH": ""}
+    p = subprocess.run([sys.executable, "-c", _TREE_TIMER, str(config), str(duration), str(out)], env=env,
+                       capture_output=True, text=True, check=True, cwd=tree)
+    return float(p.stdout.strip().splitlines()[-1]), np.load(out)
+
+
+def cli_run(config: Path, duration: float, out: Path) -> np.ndarray:
+    """``dobc-sim --mode sampled`` as a command; returns the CSV data."""
+    from dobc_ros.core.records import read_csv
+
+    subprocess.run([sys.executable, "-m", "dobc_ros.sim", "--config", str(config), "--mode", "sampled", "--duration",
+                    str(duration), "-o", str(out), "-q"], check=True, cwd=ROOT)
+    return read_csv(out)[1]
+
+
+def error(data: np.ndarray, ref: np.ndarray) -> float:
+    """Max abs difference over every column and sample (inf if the shapes differ)."""
+    return float(np.max(np.abs(data - ref))) if data.shape == ref.shape else float("inf")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", type=Path, default=CONFIG)
+    ap.add_argument("--duration", type=float, default=25.0)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--baseline-tree", type=Path, help="another checkout of dobc_ros to time side by side")
+    ap.add_argument("--ref-substeps", type=int, default=8, help="RK4 substeps per period of the reference run")
+    ap.add_argument("--json", type=Path, help="write the results here")
+    ap.add_argument("--workdir", type=Path, default=Path("/tmp/dobc-bench-sim"))
+    a = ap.parse_args(argv)
+    header(f"sim_speed: {a.config.name}, {a.duration:g} s, {a.repeats} repeats")
+    a.workdir.mkdir(parents=True, exist_ok=True)
+    values, _ = validate(load_params_file(a.config))
+    D = a.duration
+    import control  # noqa: F401 - imported before timing: its import takes seconds
+
+    t_ref, ref = timed(lambda: plain_loop.run_numpy(values, D, a.ref_substeps))
+    print(f"reference: plain loop, RK4 at H/{a.ref_substeps}, {t_ref:.1f} s")
+    base_rk4 = plain_loop.run_numpy(values, D)
+    target = error(simulate(values, "sampled", D).data, ref)
+    print(f"dobc-sim error vs reference: {target:.3g}; plain loop at H: {error(base_rk4, ref):.3g}")
+    tol_rows = []
+    chosen = TOLERANCES[-1]
+    for tol in TOLERANCES:
+        t_ivp, d_ivp = timed(lambda tol=tol: plain_loop.run_solve_ivp(values, D, tol, tol))
+        err = error(d_ivp, ref)
+        tol_rows.append((tol, err, t_ivp))
+        print(f"solve_ivp RK45 rtol=atol={tol:g}: error {err:.3g}, {t_ivp:.2f} s")
+        if err <= target:
+            chosen = tol
+            break
+    print(f"solve_ivp tolerance chosen: {chosen:g} (the loosest at least as accurate as dobc-sim)")
+    sys.stdout.flush()
+
+    peers: dict[str, Callable[[], tuple[float, np.ndarray]]] = {
+        "dobc-sim simulate()": lambda: timed(lambda: simulate(values, "sampled", D).data),
+        "dobc-sim CLI (whole process)": lambda: timed(lambda: cli_run(a.config, D, a.workdir / "cli.csv")),
+    }
+    if a.baseline_tree:
+        peers["baseline tree simulate()"] = lambda: tree_run(a.baseline_tree, a.config, D, a.workdir / "base.npy")
+    peers["plain numpy loop"] = lambda: timed(lambda: plain_loop.run_numpy(values, D))
+    peers[f"scipy solve_ivp RK45 tol {chosen:g}"] = lambda: timed(lambda: plain_loop.run_solve_ivp(values, D, chosen, chosen))
+    peers["python-control input_output_response"] = lambda: timed(lambda: plain_loop.run_control(values, D))
+    times: dict[str, list[float]] = {k: [] for k in peers}
+    errs: dict[str, float] = {}
+    for rep in range(a.repeats):
+        for name, fn in peers.items():
+            t, data = fn()
+            times[name].append(t)
+            errs[name] = error(data, ref)
+            print(f"repeat {rep + 1}: {name}: {t:.3f} s", flush=True)
+    main_name = "dobc-sim simulate()"
+    mn, md = stats(times[main_name])
+    print("\n| run | min [s] | median [s] | median / dobc-sim simulate() | max abs error vs reference |")
+    print("|---|---|---|---|---|")
+    rows: list[dict[str, Any]] = []
+    for name in peers:
+        lo, med = stats(times[name])
+        print(f"| {name} | {lo:.3f} | {med:.3f} | {med / md:.2f} | {errs[name]:.2e} |")
+        rows.append(dict(run=name, min=lo, median=med, ratio=med / md, error=errs[name], times=times[name]))
+    print(f"\nsteps: {int(round(D * float(values['control_rate'])))}; dobc-sim {1e6 * md / (D * float(values['control_rate'])):.1f} us/step (median)")
+    if a.json:
+        a.json.write_text(json.dumps(dict(rows=rows, tolerances=tol_rows, target=target, when=time.time()), indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
