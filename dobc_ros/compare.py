@@ -2,9 +2,10 @@
 
 Each positional argument is a ROS 2 parameters file, optionally followed by
 ``@KEY=VALUE`` overrides (``config/near_singular.yaml@delta=0.05@label=paper delta``;
-the pseudo-key ``label`` names the row). ``--ablations`` expands every file into
-the standard set (:data:`ABLATIONS`): the full Section 5 scheme, no observer,
-no fuzzy system, Section 4 and the computed-torque baseline. All runs share the
+the pseudo-key ``label`` names the row). ``--ablations`` expands every plain file
+(one without ``@``) into the standard set (:data:`ABLATIONS`): the full Section 5
+scheme, no observer, no fuzzy system, Section 4 and the computed-torque
+baseline; specs with ``@`` parts run once, as written. All runs share the
 duration, mode and after-transient window; ``--set`` applies overrides to all.
 
 Writes into ``-o DIR``: ``errors.png`` (``|e_j|`` on a log scale, every run),
@@ -62,7 +63,10 @@ def parse_spec(spec: str) -> tuple[str, dict[str, Any], str | None]:
 
 
 def build_cases(specs: Sequence[str], common: Sequence[str] = (), ablations: bool = False) -> list[Case]:
-    """The cases to run, in order: each spec (times :data:`ABLATIONS` if asked).
+    """The cases to run, in order.
+
+    With ``ablations``, each plain file (no ``@`` part) becomes the five runs of
+    :data:`ABLATIONS`; a spec with overrides or a label runs once, as given.
 
     Raises
     ------
@@ -74,7 +78,8 @@ def build_cases(specs: Sequence[str], common: Sequence[str] = (), ablations: boo
     for spec in specs:
         path, over, label = parse_spec(spec)
         base = label or Path(path).stem + (f" [{fmt_overrides(over)}]" if over else "")
-        variants = ABLATIONS if ablations else (("", {}),)
+        plain = not over and label is None
+        variants = ABLATIONS if ablations and plain else (("", {}),)
         for suffix, extra in variants:
             name = f"{base}: {suffix}" if suffix else base
             cases.append(load_case(path, shared | over | extra, name))
@@ -92,7 +97,12 @@ def _job(case: Case, mode: str, duration: float, transient: float) -> CaseResult
 
 # --------------------------------------------------------------------------- outputs
 
-TABLE_HEAD = ["run", "status", "IAE", "ISE", "ITAE", "RMS e (t>=T0)", "max |e| (t>=T0)", "int ||u||^2 dt", "saturated [s]"]
+TABLE_HEAD = ["run", "status", "IAE", "ISE", "ITAE", "RMS e (t>=T0)", r"max \|e\| (t>=T0)", "∫‖u‖² dt", "saturated [s]"]
+
+
+def _cell(text: str) -> str:
+    """Escape ``|`` for a Markdown table cell."""
+    return text.replace("|", "\\|")
 
 
 def table_rows(results: Sequence[CaseResult]) -> list[list[str]]:
@@ -101,9 +111,9 @@ def table_rows(results: Sequence[CaseResult]) -> list[list[str]]:
     for r in results:
         mt = r.metrics
         if mt is None:
-            rows.append([r.label, r.status] + ["n/a"] * 7)
+            rows.append([_cell(r.label), r.status] + ["n/a"] * 7)
             continue
-        rows.append([r.label, r.status, fmt_vec(mt.iae), fmt_vec(mt.ise), fmt_vec(mt.itae), fmt_vec(mt.rms_after),
+        rows.append([_cell(r.label), r.status, fmt_vec(mt.iae), fmt_vec(mt.ise), fmt_vec(mt.itae), fmt_vec(mt.rms_after),
                      fmt_vec(mt.max_after), fmt_num(mt.effort), fmt_vec(r.saturation_time)])
     return rows
 
@@ -191,7 +201,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, default=25.0, help="simulated time [s] (default 25)")
     p.add_argument("--mode", choices=MODES, default="sampled", help="simulation mode (default sampled)")
     p.add_argument("--transient", type=float, default=5.0, help="start of the after-transient window [s] (default 5)")
-    p.add_argument("--ablations", action="store_true", help="run each config as: full, no observer, no fuzzy, section4, computed torque")
+    p.add_argument("--ablations", action="store_true", help="run each plain config (no @) as: full, no observer, no fuzzy, section4, computed torque")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a parameter in every run (repeatable)")
     p.add_argument("--workers", type=int, default=default_workers(), help="local worker processes (default: all cores)")
     p.add_argument("--save-runs", action="store_true", help="also write each run's CSV record")

@@ -205,12 +205,12 @@ def summary_markdown(records: Sequence[RunRecord], config: str, seed: int, range
              f"{div} diverged.", "", "Perturbation ranges (x0_offset additive, the others factors on the configured value):", ""]
     lines += [f"- {name}: [{lo:g}, {hi:g}]" for name, (lo, hi) in ranges.items()]
     lines += ["", "| metric | min | p5 | median | p95 | max | mean |", "|---|---|---|---|---|---|---|"]
-    for label, attr in (("max |e| after transient", "max_error"), ("RMS e after transient", "rms_error"), ("IAE (sum)", "iae"),
-                        ("int ||u||^2 dt", "effort"), ("saturated fraction", "saturated_fraction")):
+    for label, attr in ((r"max \|e\| after transient", "max_error"), ("RMS e after transient", "rms_error"), ("IAE (sum)", "iae"),
+                        ("∫‖u‖² dt", "effort"), ("saturated fraction", "saturated_fraction")):
         lines.append(f"| {label} | " + " | ".join(_percentiles(np.array([getattr(r, attr) for r in records], dtype=float))) + " |")
     ranked = sorted(records, key=lambda r: (r.success, -(r.max_error if np.isfinite(r.max_error) else np.inf)))
     lines += ["", f"Worst {min(worst, n)} runs (rerun one alone with `--only-seed SEED`):", "",
-              "| run | seed | status | max |e| | disturbance_gain | freq scale | uncertainty_gain | band (lower / upper) |",
+              r"| run | seed | status | max \|e\| | disturbance_gain | freq scale | uncertainty_gain | band (lower / upper) |",
               "|---|---|---|---|---|---|---|---|"]
     for r in ranked[:worst]:
         p = r.perturbation
@@ -246,7 +246,7 @@ def write_histogram(path: Path, records: Sequence[RunRecord], threshold: float, 
     fig, ax = plt.subplots(figsize=(6.4, 3.6), layout="constrained")
     if x.size:
         bins = np.logspace(np.log10(x.min()) - 0.05, np.log10(x.max()) + 0.05, 30)
-        ax.hist(x, bins=bins, color="C0", alpha=0.8)
+        ax.hist(x, bins=bins.tolist(), color="C0", alpha=0.8)
         ax.set_xscale("log")
     ax.axvline(threshold, color="r", ls="--", label=f"threshold {threshold:g}")
     ax.set(xlabel="max |e| after the transient", ylabel="runs", title=title)

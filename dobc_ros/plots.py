@@ -104,5 +104,5 @@ def metrics_markdown(metrics: Metrics) -> str:
     lines = []
     for name, vals in metrics.as_rows():
         cells = [f"{v:.4g}" for v in vals] + [""] * (m - len(vals))
-        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+        lines.append(f"| {name.replace('|', chr(92) + '|')} | " + " | ".join(cells) + " |")  # a literal | would split the cell
     return head + "\n".join(lines) + "\n"

@@ -180,3 +180,36 @@ def test_colcon_build_layout_and_executables_start(tmp_path):
             assert procs.stop(exe) in (0, -2), procs.log(exe)
     h = subprocess.run([str(lib / "dobc-sim"), "--help"], capture_output=True, text=True, env=os.environ | env_extra, timeout=60)
     assert h.returncode == 0 and "dobc-sim" in h.stdout
+
+
+REALTIME_RATE = 200.0  # Hz: what four Python processes sustain here in real time, see docs/PERFORMANCE.md
+
+
+def test_realtime_run_tracks_within_tolerance_of_sampled_simulation(tmp_path):
+    """Real time at REALTIME_RATE: the loop completes and its tracking error after the 2 s transient has an RMS within
+    1.5x + 0.01 and a max within 2x + 0.02 of the sampled simulation's (timing jitter and one-period input ages make
+    the two differ; they must not differ in kind)."""
+    import yaml
+
+    from ros_helpers import fresh_domain_id, ros_env
+
+    doc = yaml.safe_load((ROOT / "config" / "paper_sec5_working.yaml").read_text())
+    doc["/**"]["ros__parameters"]["control_rate"] = REALTIME_RATE
+    cfg = tmp_path / "rt.yaml"
+    cfg.write_text(yaml.safe_dump(doc))
+    out = tmp_path / "rt.csv"
+    duration = 8.0
+    p = subprocess.run([sys.executable, "-m", "dobc_ros.launcher", "--config", str(cfg), "--mode", "realtime", "--duration",
+                        str(duration), "--csv", str(out), "--log-dir", str(tmp_path / "logs")],
+                       env=ros_env(fresh_domain_id()), capture_output=True, text=True, timeout=150)
+    assert p.returncode == 0, p.stdout + p.stderr
+    cols, rt = read_csv(out)
+    sim = simulate(validate(load_params_file(cfg))[0], "sampled", duration)
+    t_rt = rt[:, 0] - rt[0, 0]
+    e_rt = rt[:, [cols.index("e_1"), cols.index("e_2")]][t_rt >= 2.0]
+    e_sim = sim.column("e")[sim.data[:, 0] >= 2.0]
+    assert len(rt) > 0.5 * duration * REALTIME_RATE  # most samples made it (missed ticks on a loaded machine are fewer rows)
+    assert np.all(np.isfinite(rt))
+    rms_rt, rms_sim = np.sqrt(np.mean(e_rt ** 2, axis=0)), np.sqrt(np.mean(e_sim ** 2, axis=0))
+    assert np.all(rms_rt <= 1.5 * rms_sim + 0.01), (rms_rt, rms_sim)
+    assert np.all(np.abs(e_rt).max(axis=0) <= 2.0 * np.abs(e_sim).max(axis=0) + 0.02)

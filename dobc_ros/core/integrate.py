@@ -53,8 +53,9 @@ class LinearZOH:
     it accurate when ``A T`` is tiny (the paper's ``beta * Lambda`` is 2e-5).
 
     The two matrices ``Phi = e^{-AT}`` and ``Gamma = A^{-1} (I - e^{-AT})`` are
-    formed once, so a call costs two products (or, for a diagonal ``A`` such as
-    the paper's ``K = 200 I`` and ``beta Lambda``, two element-wise products).
+    formed once, so a call costs two matrix products; for a diagonal ``A`` (the
+    paper's ``K = 200 I`` and ``beta Lambda``) only their diagonals are kept and a
+    call costs two element-wise products.
 
     Parameters
     ----------
@@ -66,20 +67,18 @@ class LinearZOH:
 
     def __init__(self, A: Array, T: float) -> None:
         A = np.asarray(A, dtype=float)
-        lam, Q = np.linalg.eigh(A)
+        d = np.diag(A)
+        self.diagonal = bool(np.count_nonzero(A - np.diag(d)) == 0)
+        if self.diagonal:  # no eigen-decomposition needed (and none of an r x r matrix for a big rule grid)
+            lam, Q = d, None
+        else:
+            lam, Q = np.linalg.eigh(A)
         if lam.min() <= 0.0:
             raise ValueError("LinearZOH needs a positive-definite matrix")
         decay = np.exp(-lam * T)
         gain = -np.expm1(-lam * T) / lam
-        self.diagonal = bool(np.all(A == np.diag(np.diag(A))))
-        if self.diagonal:
-            # eigh of a diagonal matrix may permute the eigenvalues: take them from the diagonal itself
-            d = np.diag(A)
-            decay = np.exp(-d * T)
-            gain = -np.expm1(-d * T) / d
-            self.Phi, self.Gamma = np.diag(decay), np.diag(gain)
-        else:
-            self.Phi, self.Gamma = (Q * decay) @ Q.T, (Q * gain) @ Q.T
+        if Q is not None:
+            self._Phi, self._Gamma = (Q * decay) @ Q.T, (Q * gain) @ Q.T
         self._decay, self._gain = decay, gain
         self._decay_col, self._gain_col = decay[:, None], gain[:, None]
 
@@ -90,4 +89,4 @@ class LinearZOH:
             if x0.ndim == 1:
                 return self._decay * x0 + self._gain * c
             return self._decay_col * x0 + self._gain_col * c
-        return self.Phi @ x0 + self.Gamma @ np.asarray(c, dtype=float)
+        return self._Phi @ x0 + self._Gamma @ np.asarray(c, dtype=float)

@@ -261,6 +261,28 @@ def oracle(args: tuple) -> tuple:
     return args, DUR, E[int(TRANSIENT / dt):].max(0)
 
 
+def oracle_trace(kp: float = 4.0, kd: float = 4.0, x0=X0_REF, t_from: float = 3.0, t_to: float = 5.1) -> None:
+    """Print the oracle's state, drift F1 and input near its escape with the printed band."""
+    np.seterr(all="ignore")
+    x = np.array(x0, float)
+    dt = 0.001
+    print(f"  oracle trace, printed band, kp={kp:g}, kd={kd:g}, x0={list(x0)}:")
+    print(f"  {'t':>5s} {'x11':>7s} {'x21':>7s} {'yd1':>7s} {'yd1dot':>7s} {'F1':>8s} {'g11':>7s} {'u':>16s} {'shortfall':>9s}")
+    for k in range(int(round(t_to / dt))):
+        t = k * dt
+        Y = REF(t, 2)
+        a = Y[2] + kd * (Y[1] - x[2:]) + kp * (Y[0] - x[:2]) - P.F(x) - P.true_lumped(x, t)
+        G = P.G(x)
+        res, u = box_ls(G, a, LO0, HI0)
+        if t >= t_from - 1e-9 and k % 200 == 0:
+            print(f"  {t:5.2f} {x[0]:7.3f} {x[2]:7.3f} {Y[0, 0]:7.3f} {Y[1, 0]:7.3f} {P.F(x)[0]:8.3f} {G[0, 0]:7.3f}"
+                  f" {f3(u):>16s} {res:9.3f}")
+        x = rk4_step(lambda tt, xx: P.dynamics(tt, xx, u), t, x, dt)
+        if not np.all(np.isfinite(x)) or np.abs(x).max() > 1e3:
+            print(f"  diverged at t={t + dt:.3f}")
+            return
+
+
 def loop_gain(m: dict) -> dict:
     """Restoring gain of the observer loop along a recorded run.
 
@@ -423,6 +445,9 @@ def section_reference(quick: bool, jobs: int) -> dict:
         for (kp, kd, x0, lo, hi), tend, em in p.imap(oracle, cases):
             print(f"    band lo={f3(lo)} hi={f3(hi)} kp={kp:<6g} kd={kd:<4g} x0={x0}: "
                   + (f"bounded, max|e| t>=5 = {f3(em)}" if em is not None else f"diverged at t={tend:.2f}"))
+    print("  x11'' = (1 + x11^2) x21 + ... : once y1 lags near its minimum (yd1 = -1.17 at t = 4.4 s) the drift F1"
+          " outgrows what g11 u1 + u2 can give (u1 acts on x21' only through g11 ~ 0.1-0.2, u2 is shared with output 2):")
+    oracle_trace()
     return ra
 
 
