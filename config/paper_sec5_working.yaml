@@ -11,8 +11,8 @@
 #   1. k0 200 -> 3 and gamma 50 -> 3. The error dynamics are e'' + (k0+gamma) e' + k0 gamma e = 0,
 #      poles at -k0 and -gamma. With poles at -200/-50, the initial error alone asks for an
 #      acceleration of ~1e3 while the band delivers O(1), so both inputs are pinned from the first
-#      sample and the observer winds up. Bounded runs need both poles at roughly 1-5 rad/s; 3 is
-#      the middle of that range (7 fails).
+#      sample and the observer winds up. With the band below, k0 = gamma in {1, 2, 3, 5, 7} all
+#      work; 3 is the middle of that range. (200, 50) fails with every band tried, up to x15.
 #   2. delta 0.05 -> 0.0005. sigma_min(G) < sqrt(0.05) for 70 % of the reference path. There the
 #      regularised inverse delivers only sigma^2/(sigma^2+delta) of u_r, the observer integrates
 #      the rest (eq. 44), and the state gets stuck near the singular set. This breaks the loop
