@@ -5,7 +5,10 @@ code) -> :class:`Launch` (raises :class:`LaunchError`).
 
 Exit codes: 0 the run completed, 1 bad input or a node failed to start,
 2 usage, 3 the plant diverged, 4 a node died during the run (and was not
-respawned), 130 interrupted (Ctrl-C / SIGTERM). No child outlives the launcher:
+respawned), 130 interrupted (Ctrl-C / SIGTERM). With ``--respawn`` a node that
+dies is started again with the same arguments (the plant too in real time; in
+lockstep a restarted plant would restart /clock at 0, so a dead plant ends the
+run there). No child outlives the launcher:
 children are ended by PID, and on Linux they also get SIGTERM if the launcher
 itself is killed (PR_SET_PDEATHSIG).
 """
@@ -28,6 +31,8 @@ from .core.errors import DobcError
 from .launch_table import DEFAULT_NAMESPACE, node_table
 
 EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_DIVERGED, EXIT_NODE_DIED, EXIT_INTERRUPTED = 0, 1, 2, 3, 4, 130
+#: the largest ROS_DOMAIN_ID the DDS port mapping allows (ROS 2 recommends 0..101)
+MAX_DOMAIN_ID = 232
 RECORDER = "recorder"
 
 
@@ -74,7 +79,14 @@ class Launch:
         self.env = dict(os.environ)
         if not network:
             self.env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        else:
+            # opt out of localhost even where the shell (or CI) exports it; an explicit OFF or SYSTEM_DEFAULT stays
+            if self.env.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST") == "LOCALHOST":
+                self.env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SUBNET"
+            self.env.pop("ROS_LOCALHOST_ONLY", None)
         if domain_id is not None:
+            if not 0 <= domain_id <= MAX_DOMAIN_ID:
+                raise LaunchError(f"--domain-id must be in 0..{MAX_DOMAIN_ID}, got {domain_id}")
             self.env["ROS_DOMAIN_ID"] = str(domain_id)
         self.env["PYTHONUNBUFFERED"] = "1"
         self.logdir = Path(logdir) if logdir else None
@@ -120,11 +132,13 @@ class Launch:
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             plant = self.procs["plant_simulator"].poll()
-            if plant is not None:
+            if plant is not None and not (self.respawn and self.mode == "realtime" and plant not in (0, 1, 3)):
+                if plant not in (0, 1, 3):
+                    print(f"dobc-launch: plant_simulator died (code {plant}); ending the run", file=sys.stderr)
                 return {0: EXIT_OK, 3: EXIT_DIVERGED}.get(plant, EXIT_NODE_DIED if plant != 1 else EXIT_ERROR)
             for name, p in list(self.procs.items()):
                 code = p.poll()
-                if code is None or name == "plant_simulator":
+                if code is None or (name == "plant_simulator" and plant is None):
                     continue
                 if code == 1 and name != RECORDER:
                     raise LaunchError(f"{name} exited with code 1 (bad parameters?)" + self._log_tail(name))
@@ -211,6 +225,16 @@ def command(config: str, mode: str, duration: float, record: str | None = None, 
         return EXIT_ERROR
 
 
+def _domain_id(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if not 0 <= value <= MAX_DOMAIN_ID:
+        raise argparse.ArgumentTypeError(f"must be in 0..{MAX_DOMAIN_ID}: {text!r}")
+    return value
+
+
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="dobc-launch", description="Run the four dobc_ros nodes as separate processes.")
     p.add_argument("--config", required=True, help="ROS 2 parameters YAML file")
@@ -219,7 +243,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--record", metavar="BAG", help="record every topic into this rosbag2 (MCAP) folder")
     p.add_argument("--plots", metavar="DIR", help="after the run, write Figures 1-6 and metrics.md from the bag")
     p.add_argument("--csv", metavar="FILE", help="after the run, export the bag to dobc-sim's CSV columns")
-    p.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID for the nodes (default: inherited)")
+    p.add_argument("--domain-id", type=_domain_id, help=f"ROS_DOMAIN_ID for the nodes, 0..{MAX_DOMAIN_ID} (default: inherited)")
     p.add_argument("--network", action="store_true", help="allow DDS discovery beyond localhost (default: localhost only)")
     p.add_argument("--respawn", action="store_true", help="restart a node that dies instead of ending the run")
     p.add_argument("--timeout", type=float, help="wall-clock limit [s] (default 60 + 30 x duration in lockstep)")

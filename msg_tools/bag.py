@@ -12,6 +12,14 @@ stops subscribing to new topics, takes every message already received
 (drains the executor until it is idle), then closes the bag, so the bag has
 its ``metadata.yaml`` and its MCAP summary.
 
+Every :data:`FLUSH_PERIOD` seconds (1 s) the recorder closes the current MCAP
+chunk and flushes and fsyncs the file (rosbags alone closes a chunk only at
+1 MiB), so a recorder that is killed (SIGKILL, power loss) loses at most the
+last second of messages. Such a bag has no ``metadata.yaml`` and no MCAP
+summary; :func:`open_reader` then reads its MCAP stream sequentially up to the
+last complete chunk (:class:`StreamBag`), so ``info``, ``export`` and ``plot``
+still work on it.
+
 Export turns a bag of a dobc_ros run back into the CSV of ``dobc-sim``
 (:func:`pair_rows`); plot draws the paper's figures from it.
 """
@@ -19,7 +27,9 @@ Export turns a bag of a dobc_ros run back into the CSV of ``dobc-sim``
 from __future__ import annotations
 
 import datetime
+import os
 import re
+import struct
 import sys
 import time
 from collections.abc import Iterable, Mapping
@@ -44,6 +54,8 @@ DRAIN_QUIET = 0.3
 DRAIN_LIMIT = 30.0
 #: how often ``-a`` looks for new topics (s)
 DISCOVERY_PERIOD = 0.5
+#: how often the recorder closes the current MCAP chunk and flushes the file to disk (s)
+FLUSH_PERIOD = 1.0
 
 #: the loop topics an export needs, by their name under the namespace
 REQUIRED_TOPICS = ("state", "tracking_error", "command", "applied_input", "virtual_control", "disturbance_estimate",
@@ -110,6 +122,8 @@ class BagRecorder:
         self.total = 0
         self._connections: dict[str, Any] = {}
         self._last_stamp: dict[str, int] = {}
+        self.flushes = 0
+        self._next_flush = time.monotonic() + FLUSH_PERIOD
         try:
             self.writer = Writer(self.output, version=9, storage_plugin=StoragePlugin.MCAP)
             self.writer.open()
@@ -117,6 +131,10 @@ class BagRecorder:
             raise BagError(str(exc)) from None
         except OSError as exc:
             raise BagError(f"cannot create {self.output}: {exc.strerror}") from None
+        storage = getattr(self.writer, "storage", None)
+        if not (hasattr(storage, "close_chunk") and hasattr(storage, "chunk") and hasattr(storage, "bio")):
+            self.writer.abort()
+            raise BagError("this rosbags version's MCAP writer has no close_chunk(): periodic flushing is not possible")
 
     @property
     def topics(self) -> list[str]:
@@ -175,6 +193,22 @@ class BagRecorder:
             if self.total != seen:
                 seen, last = self.total, time.monotonic()
 
+    def flush(self) -> None:
+        """Close the current MCAP chunk (if it holds messages) and flush and fsync the file."""
+        storage = self.writer.storage
+        if storage.chunk.msgs:
+            storage.close_chunk()
+        storage.bio.flush()
+        os.fsync(storage.bio.fileno())
+        self.flushes += 1
+
+    def maybe_flush(self) -> None:
+        """:meth:`flush` if :data:`FLUSH_PERIOD` has passed since the last one."""
+        now = time.monotonic()
+        if now >= self._next_flush:
+            self._next_flush = now + FLUSH_PERIOD
+            self.flush()
+
     def close(self) -> dict[str, int]:
         """Write the summary and ``metadata.yaml``; return the messages written per topic."""
         self.writer.close()
@@ -221,6 +255,7 @@ def record(session: RosSession, output: str | Path, topics: list[str] | None = N
         start = next_discovery = time.monotonic()
         while not session.stopped and (duration is None or time.monotonic() - start < duration):
             session.spin_once()
+            recorder.maybe_flush()
             if wanted is None and time.monotonic() >= next_discovery:
                 next_discovery = time.monotonic() + DISCOVERY_PERIOD
                 new = recorder.subscribe_present()
@@ -240,8 +275,89 @@ def record(session: RosSession, output: str | Path, topics: list[str] | None = N
 
 # ------------------------------------------------------------------ read
 
+class StreamConnection:
+    """A channel of a :class:`StreamBag`, with the attributes of a rosbags ``Connection`` that are used here."""
+
+    def __init__(self, cid: int, topic: str, msgtype: str, serialization_format: str) -> None:
+        self.id = cid
+        self.topic = topic
+        self.msgtype = msgtype
+        self.msgcount = 0
+        self.ext = type("Ext", (), {"serialization_format": serialization_format})()
+
+
+class StreamBag:
+    """A bag read sequentially from its MCAP file, for a bag that was never closed (no ``metadata.yaml``,
+    no MCAP summary: the recorder was killed). Everything up to the last complete record is read; a
+    truncated tail is ignored. Offers what :func:`info` and :func:`read_series` use of a rosbags Reader.
+
+    Raises
+    ------
+    BagError
+        No ``.mcap`` file, or not MCAP.
+    """
+
+    ros_distro = None
+    recovered = True
+
+    def __init__(self, path: str | Path) -> None:
+        p = Path(path)
+        files = sorted(p.glob("*.mcap")) if p.is_dir() else [p]
+        if not files or not all(f.is_file() for f in files):
+            raise BagError(f"cannot read bag {path}: no metadata.yaml and no .mcap file")
+        self.files = files
+        self.connections: list[StreamConnection] = []
+        self.message_count = 0
+        self.start_time = 2**63 - 1
+        self.end_time = 0
+        for _conn, t, _ in self._read(None, count=True):
+            self.message_count += 1
+            self.start_time = min(self.start_time, t)
+            self.end_time = max(self.end_time, t + 1)  # one past the last, as rosbags counts
+        if not self.message_count:
+            self.start_time = self.end_time = 0
+
+    def _read(self, wanted: set[int] | None, count: bool = False) -> Any:
+        from mcap.exceptions import McapError
+        from mcap.records import Channel, Message, Schema
+        from mcap.stream_reader import StreamReader
+
+        by_id: dict[tuple[int, int], StreamConnection] = {}
+        for fi, f in enumerate(self.files):
+            schemas: dict[int, str] = {}
+            with open(f, "rb") as fh:
+                try:
+                    for rec in StreamReader(fh, record_size_limit=2**31).records:
+                        if isinstance(rec, Schema):
+                            schemas[rec.id] = rec.name
+                        elif isinstance(rec, Channel) and (fi, rec.id) not in by_id:
+                            msgtype = schemas.get(rec.schema_id, "")
+                            known = [c for c in self.connections if (c.topic, c.msgtype) == (rec.topic, msgtype)]
+                            if not known:  # only on the first (counting) pass: the files do not change
+                                known = [StreamConnection(len(self.connections) + 1, rec.topic, msgtype, rec.message_encoding)]
+                                self.connections.append(known[0])
+                            by_id[(fi, rec.id)] = known[0]
+                        elif isinstance(rec, Message):
+                            conn = by_id.get((fi, rec.channel_id))
+                            if conn is None or (wanted is not None and conn.id not in wanted):
+                                continue
+                            if count:
+                                conn.msgcount += 1
+                            yield conn, rec.log_time, rec.data
+                except (McapError, EOFError, ValueError, OSError, struct.error):
+                    continue  # a truncated tail: everything before it has been read
+
+    def messages(self, connections: Iterable[Any] | None = None) -> Any:
+        """``(connection, log_time_ns, raw_cdr)`` of every message (of ``connections``) in file order."""
+        wanted = None if connections is None else {c.id for c in connections}
+        yield from self._read(wanted)
+
+    def close(self) -> None:
+        pass
+
+
 def open_reader(path: str | Path) -> Any:
-    """An open ``rosbags.rosbag2.Reader``.
+    """An open ``rosbags.rosbag2.Reader``, or a :class:`StreamBag` for a bag that was not closed.
 
     Raises
     ------
@@ -252,10 +368,13 @@ def open_reader(path: str | Path) -> Any:
     from rosbags.rosbag2 import Reader
     from rosbags.rosbag2.errors import ReaderError
 
+    p = Path(path)
     try:
-        reader = Reader(Path(path))
+        reader = Reader(p)
         reader.open()
     except (ReaderError, FileNotFoundError) as exc:
+        if (p.is_dir() and any(p.glob("*.mcap"))) or (p.is_file() and p.suffix == ".mcap"):
+            return StreamBag(p)  # killed recorder: no metadata.yaml / summary; read the stream
         raise BagError(f"cannot read bag {path}: {exc}") from None
     return reader
 
@@ -282,6 +401,8 @@ def info(path: str | Path) -> str:
         meta: dict[str, Any] = {}
         if (p / "metadata.yaml").is_file():
             meta = (yaml.safe_load((p / "metadata.yaml").read_text()) or {}).get("rosbag2_bagfile_information", {})
+        if getattr(reader, "recovered", False):
+            meta = {"relative_file_paths": [f.name for f in reader.files], "storage_identifier": "mcap"}
         files = meta.get("relative_file_paths") or [p.name]
         size = sum(f.stat().st_size for f in p.rglob("*") if f.is_file()) if p.is_dir() else p.stat().st_size
         count = reader.message_count
@@ -296,6 +417,9 @@ def info(path: str | Path) -> str:
         if count:
             lines += [f"Start:             {_time_line(reader.start_time)}", f"End:               {_time_line(last)}"]
         lines.append(f"Messages:          {count}")
+        if getattr(reader, "recovered", False):
+            lines.append("Recovered:         yes: no metadata.yaml or MCAP summary (the recorder did not close the bag);"
+                         " read sequentially up to the last complete chunk")
         conns = sorted(reader.connections, key=lambda c: c.topic)
         for i, c in enumerate(conns):
             fmt = getattr(c.ext, "serialization_format", "cdr")

@@ -14,7 +14,11 @@ per-element names and a variable-length float64 array; std_msgs'
 ``Float64MultiArray`` has no header, and geometry_msgs' stamped types are fixed
 3-vectors. ``velocity`` and ``effort`` stay empty.
 
-Malformed messages raise :class:`MessageError` with the reason.
+Malformed messages raise :class:`MessageError` with the reason, written
+``<cause>: <detail>``: the cause (the text before the first colon) is one of a
+fixed set (``empty message``, ``wrong size``, ``missing labels``, ``labels do
+not match``, ``non-finite value``, ``absurd magnitude``, ``malformed stamp``), so a node can count
+and rate-limit refusals per cause; the detail names the values.
 """
 
 from __future__ import annotations
@@ -91,8 +95,9 @@ def from_msg(msg: Any, labels: Sequence[str]) -> tuple[int, Array]:
     Raises
     ------
     MessageError
-        Empty, wrong size, labels missing or not matching ``labels``, or values
-        non-finite or above :data:`MAGNITUDE_LIMIT` in magnitude.
+        Empty, wrong size, labels missing or not matching ``labels``, values
+        non-finite or above :data:`MAGNITUDE_LIMIT` in magnitude, or a stamp
+        whose nanosec is not below 1e9.
     """
     values = np.asarray(msg.position, dtype=float)
     if values.size == 0:
@@ -103,9 +108,11 @@ def from_msg(msg: Any, labels: Sequence[str]) -> tuple[int, Array]:
     if names != list(labels):
         if not names:
             raise MessageError("missing labels")
-        raise MessageError(f"labels {names[:4]}... do not match the expected {list(labels)[:4]}...")
+        raise MessageError(f"labels do not match: got {names[:4]}..., expected {list(labels)[:4]}...")
     if not np.all(np.isfinite(values)):
         raise MessageError("non-finite value")
     if np.any(np.abs(values) > MAGNITUDE_LIMIT):
-        raise MessageError(f"absurd magnitude {float(np.max(np.abs(values))):.3g} > {MAGNITUDE_LIMIT:g}")
+        raise MessageError(f"absurd magnitude: {float(np.max(np.abs(values))):.3g} > {MAGNITUDE_LIMIT:g}")
+    if not 0 <= int(msg.header.stamp.nanosec) < 1_000_000_000:
+        raise MessageError(f"malformed stamp: nanosec {int(msg.header.stamp.nanosec)} is not < 1e9")
     return stamp_to_ns(msg.header.stamp), values

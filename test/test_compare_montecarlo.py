@@ -285,8 +285,10 @@ def test_ablations_doc_tables_are_the_generated_files():
     files = sorted((ROOT / "docs" / "ablations").glob("*/metrics.md")) + sorted((ROOT / "docs" / "ablations").glob("*/summary.md"))
     assert len(files) >= 9
     for f in files:
-        table = "\n".join(line for line in f.read_text().splitlines() if line.startswith("|"))
-        assert table in doc, f"docs/ABLATIONS.md does not quote {f.relative_to(ROOT)}"
+        tables = [t for t in "\n".join(line if line.startswith("|") else "" for line in f.read_text().splitlines()).split("\n\n") if t.strip()]
+        assert tables
+        for table in tables:
+            assert table.strip("\n") in doc, f"docs/ABLATIONS.md does not quote {f.relative_to(ROOT)}"
     script = (ROOT / "docs" / "ablations" / "run_all.sh").read_text()
     for f in files:
         assert f"$O/{f.parent.name} " in script, f.parent.name

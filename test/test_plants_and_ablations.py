@@ -154,7 +154,7 @@ def test_near_singular_det_and_singular_values(rng, eps):
         assert_allclose(G, np.eye(2), atol=1e-12)
 
 
-def test_regularised_inverse_delivers_sigma2_over_sigma2_plus_delta(rng):
+def test_regularised_inverse_passes_sigma2_over_sigma2_plus_delta(rng):
     """Along the weak direction w of G (sigma = eps), G v = eps^2 / (eps^2 + delta) u_r: what delta costs."""
     eps, delta = 0.05, 0.0025
     plant = NearSingularPlant(gain_determinant=eps)
@@ -402,3 +402,37 @@ def test_section4_uses_the_exact_inverse():
     sing = validate(load_params_file(CONFIG / "near_singular.yaml") | {"scheme": "section4", "gain_determinant": 0.0})[0]
     with pytest.raises(SingularGainError):
         build_controller(sing).law(np.zeros(4), np.ones((3, 2)), np.zeros(2))
+
+
+# --------------------------------------------------------------------------- the node suite (live: deselected by -k "not live")
+
+@pytest.mark.timeout(300)
+@pytest.mark.parametrize("which", ["near_singular", "plugin"])
+def test_live_nodes_select_library_and_plugin_plants(which, tmp_path, monkeypatch):
+    """The four nodes, in lockstep, run a library plant whose G needs gain_determinant in the observer and controller,
+    and an entry-point plant found through PYTHONPATH alone; both equal dobc-sim's sampled run."""
+    pytest.importorskip("rclpy")
+    from test_nodes_live import run_lockstep
+
+    if which == "plugin":
+        site = tmp_path / "site"
+        site.mkdir()
+        _install_plugin(site, (EXAMPLE / "dobc_pendulum" / "__init__.py").read_text())
+        monkeypatch.setenv("PYTHONPATH", str(site))
+        monkeypatch.syspath_prepend(str(site))
+        config = EXAMPLE / "pendulum.yaml"
+    else:
+        config = CONFIG / "near_singular.yaml"
+    try:
+        cols, data, _ = run_lockstep(tmp_path, config, 0.3)
+        values, _ = validate(load_params_file(config))
+        ref = simulate(values, "sampled", 0.3)
+    finally:
+        sys.modules.pop("dobc_pendulum", None)
+    assert cols == ref.columns
+    assert data.shape == ref.data.shape == (301, len(ref.columns)), (data[:2, 0], data[-2:, 0])
+    assert np.all(np.isfinite(data))
+    assert_allclose(data[:, cols.index("t")], ref.data[:, 0], atol=1e-12)
+    dhat0 = data[0, [i for i, c in enumerate(cols) if c.startswith("dhat_")]]
+    assert_allclose(dhat0, values["initial_disturbance_estimate"], rtol=0, atol=1e-12)  # zhat(0) from the measured x(0)
+    assert_allclose(data, ref.data, rtol=0, atol=1e-9)

@@ -20,7 +20,7 @@ import sys
 import threading
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Container
 from typing import Any
 
 import numpy as np
@@ -69,6 +69,8 @@ _KIND_TO_TYPE = {
     "double_array": ParameterType.PARAMETER_DOUBLE_ARRAY,
 }
 _BIG = sys.float_info.max
+#: a refusal's cause (the counter key and the log rate-limit key) is at most this long
+CAUSE_CHARS = 48
 
 
 def descriptor_for(spec: ParamSpec) -> ParameterDescriptor:
@@ -168,6 +170,7 @@ class DobcNode(Node):
         self._lock = threading.Lock()
         self._pending: dict[str, Any] = {}
         self.rejected: dict[str, int] = {}
+        self.accepted: dict[str, int] = {}
         self.diag_values: dict[str, str] = {}
         self.diag_level = DiagnosticStatus.OK
         self.diag_message = "ok"
@@ -273,10 +276,23 @@ class DobcNode(Node):
 
     # ---------------------------------------------------------------- input checks & diagnostics
     def reject(self, topic: str, why: str) -> None:
-        """Count and (rate-limited) log a refused message."""
-        key = f"{topic}: {why.split(':')[0]}"
+        """Count and (rate-limited) log a refused message.
+
+        ``why`` is ``<cause>: <detail>``; the cause (before the first colon, at most
+        :data:`CAUSE_CHARS` characters) keys the counter and the log rate limit, so the
+        detail (stamps, values) never makes a new counter or a new log line.
+        """
+        key = f"{topic}: {why.split(':')[0][:CAUSE_CHARS]}"
         self.rejected[key] = self.rejected.get(key, 0) + 1
         self.ratelog.warn(key, f"rejected message on {topic}: {why}")
+
+    def count_old(self, topic: str) -> None:
+        """Count (without a log line) a lockstep sample older than the one being processed."""
+        self.rejected[f"{topic}: old sample"] = self.rejected.get(f"{topic}: old sample", 0) + 1
+
+    def accept(self, topic: str) -> None:
+        """Count a message that passed every check (``accepted[<topic>]`` on /diagnostics)."""
+        self.accepted[topic] = self.accepted.get(topic, 0) + 1
 
     def lockstep_stamp(self, topic: str, stamp: int, last: int | None, period_ns: int) -> str | None:
         """Classify a lockstep stamp against the last processed one.
@@ -286,17 +302,22 @@ class DobcNode(Node):
         else, which is counted: older samples quietly, jumps ahead as rejections.
         """
         if last is None or stamp == last + period_ns:
+            self.accept(topic)
             return "new"
         if stamp == last:
+            self.accept(topic)
             return "repeat"
         if stamp < last:
-            self.rejected[f"{topic}: old sample"] = self.rejected.get(f"{topic}: old sample", 0) + 1
+            self.count_old(topic)
             return None
         self.reject(topic, f"stamp skips ahead: {stamp} ns, expected {last + period_ns} ns")
         return None
 
-    def realtime_stamp_ok(self, topic: str, stamp: int, newest: int | None, period_ns: int) -> bool:
-        """Real time: a stamp must advance past the newest one and not lie more than 5 periods in the future."""
+    def realtime_stamp_ok(self, topic: str, stamp: int, newest: int | None, period_ns: int,
+                          known: Container[int] | None = None) -> bool:
+        """Real time: a stamp must advance past the newest one, not lie more than 5 periods in the future
+        and, with ``known``, be one of those stamps (the plant: a command must answer a recent state sample).
+        A message that passes is counted as accepted."""
         if newest is not None and stamp <= newest:
             self.reject(topic, f"stamp {'repeats' if stamp == newest else 'goes backwards'}: {stamp} ns, newest {newest} ns")
             return False
@@ -304,6 +325,10 @@ class DobcNode(Node):
         if stamp > now + 5 * period_ns:
             self.reject(topic, f"stamp from the future: {stamp} ns is {(stamp - now) * 1e-6:.3f} ms ahead of now")
             return False
+        if known is not None and stamp not in known:
+            self.reject(topic, f"stamp matches no recent state sample: {stamp} ns")
+            return False
+        self.accept(topic)
         return True
 
     def set_status(self, level: bytes, message: str) -> None:
@@ -320,6 +345,7 @@ class DobcNode(Node):
                               hardware_id="dobc_ros")
         values = dict(self.diag_values)
         values.update({f"rejected[{k}]": str(v) for k, v in self.rejected.items()})
+        values.update({f"accepted[{k}]": str(v) for k, v in self.accepted.items()})
         st.values = [KeyValue(key=k, value=v) for k, v in values.items()]
         arr.status = [st]
         self._diag_pub.publish(arr)

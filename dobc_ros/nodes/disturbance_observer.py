@@ -58,7 +58,10 @@ class DisturbanceObserverNode(DobcNode):
 
     def process(self, s: int, x: np.ndarray, drive: np.ndarray | None) -> None:
         """Advance from the previous sample with ``drive`` (or hold Dhat without one), apply queued parameters, publish Dhat(s)."""
-        if self.prev is not None:
+        if self.prev is None:
+            # the first sample sets zhat(0) = Dhat(0) - K x_n(0) from the measured state: initial_state is the plant's
+            self.obs.hold(x, np.asarray(self.values["initial_disturbance_estimate"], dtype=float))
+        else:
             if drive is None:
                 self.obs.hold(x, self.obs.estimate(self.prev[1]))
             else:
@@ -106,6 +109,15 @@ class DisturbanceObserverNode(DobcNode):
             if self.realtime_stamp_ok(self.drive_topic, s, self.latest_drive[0] if self.latest_drive else None, self.T_ns):
                 self.latest_drive = (s, b, time.monotonic())
             return
+        # the drive of sample k can come before x_k (the controller may be faster): at most one period ahead
+        newest = self.pending[0] if self.pending is not None else (self.prev[0] if self.prev is not None else 0)
+        if s > newest + self.T_ns:
+            self.reject(self.drive_topic, f"stamp from the future: {s} ns > newest state sample {newest} ns + 1 period")
+            return
+        if self.prev is not None and s < self.prev[0]:
+            self.count_old(self.drive_topic)
+            return
+        self.accept(self.drive_topic)
         self.drives[s] = b
         if len(self.drives) > 64:
             for key in sorted(self.drives)[:32]:

@@ -164,19 +164,20 @@ class PlantSimulator(DobcNode):
             return
         if self.lockstep:
             if not self.started or s < self.stamp():
-                return  # a repeat of an older sample: already applied
+                self.count_old(TOPIC_COMMAND)  # a repeat of an older sample: already applied
+                return
             if s > self.stamp():
                 self.reject(TOPIC_COMMAND, f"stamp from the future: {s} ns > current sample {self.stamp()} ns")
                 return
+            self.accept(TOPIC_COMMAND)
             self.step(v)
             return
-        sent = self._sent_at.get(s)
-        if sent is None:
-            self.reject(TOPIC_COMMAND, f"stamp {s} ns matches no recent state sample")
+        # a command must answer a recent state sample, newer than the one of the command in use
+        if not self.realtime_stamp_ok(TOPIC_COMMAND, s, self.latest_cmd[0] if self.latest_cmd else None, self.T_ns,
+                                      known=self._sent_at):
             return
-        self.latency.append(time.monotonic() - sent)
-        if self.latest_cmd is None or s >= self.latest_cmd[0]:
-            self.latest_cmd = (s, v, time.monotonic())
+        self.latency.append(time.monotonic() - self._sent_at[s])
+        self.latest_cmd = (s, v, time.monotonic())
 
     # ------------------------------------------------------------ real time
     def realtime_tick(self) -> None:

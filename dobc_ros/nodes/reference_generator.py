@@ -59,7 +59,7 @@ class ReferenceGenerator(DobcNode):
             self.reject(TOPIC_STATE, str(exc))
             return
         if not self.lockstep:
-            if self.t0 is None:
+            if self.t0 is None and self.realtime_stamp_ok(TOPIC_STATE, s, None, self.T_ns):
                 self.t0 = s
                 self.destroy_subscription(self.state_sub)  # real time needs only the plant's t = 0
             return
