@@ -25,7 +25,7 @@ import rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from dobc_ros.nodes.common import LOOP_QOS, make_executor
+from dobc_ros.nodes.common import LOOP_QOS, make_executor, spin_until
 from msg_tools.convert import from_msg, state_labels, to_msg
 
 LABELS = state_labels(2, 2)
@@ -99,14 +99,14 @@ def main(argv: list[str] | None = None) -> int:
     ex.add_node(node)
     try:
         if isinstance(node, Ping):
-            ex.spin_until_future_complete(node.done, timeout_sec=120.0)
+            spin_until(ex, node.done)
             out = dict(rtt=node.rtt, wall=node.t_last - node.t_first, count=len(node.rtt))
             if a.json:
                 a.json.write_text(json.dumps(out))
             else:
                 print(json.dumps(out))
         else:
-            ex.spin()
+            spin_until(ex, rclpy.task.Future())  # until SIGINT
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
     finally:

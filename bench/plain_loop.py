@@ -30,6 +30,12 @@ from numpy.typing import NDArray
 Array = NDArray[np.float64]
 
 
+def expm(A: Array) -> Array:
+    """Matrix exponential of a symmetric matrix (K and beta Lambda are), by its eigen-decomposition."""
+    lam, Q = np.linalg.eigh(A)
+    return (Q * np.exp(lam)) @ Q.T
+
+
 def _mat(v: Any, m: int) -> Array:
     a = np.asarray(v, dtype=float)
     return np.eye(m) * a[0] if a.size == 1 else (np.diag(a) if a.size == m else a.reshape(m, m))
@@ -45,8 +51,6 @@ class PlainLoop:
     """
 
     def __init__(self, values: Mapping[str, Any]) -> None:
-        from scipy.linalg import expm
-
         need = dict(plant="chen2014_eq52", scheme="section5", fuzzy_rules="diagonal", observer_drive="virtual_control",
                     reference_type="sines", use_observer=True, use_fuzzy=True)
         for k, want in need.items():
@@ -71,7 +75,7 @@ class PlainLoop:
         a = np.asarray(values["reference_amplitudes"], float).reshape(2, -1)
         self.ra, self.rw = a, np.asarray(values["reference_frequencies"], float).reshape(a.shape)
         self.rp, self.ro = np.asarray(values["reference_phases"], float).reshape(a.shape), np.asarray(values["reference_offsets"], float)
-        # exact ZOH of the two linear laws, through scipy's matrix exponential
+        # exact ZOH of the two linear laws, through the matrix exponential
         I2, Ir = np.eye(2), np.eye(r)
         self.PhiK = expm(-self.K * self.T)
         A = self.beta * self.Lam

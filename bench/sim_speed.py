@@ -92,7 +92,14 @@ def main(argv: list[str] | None = None) -> int:
     a.workdir.mkdir(parents=True, exist_ok=True)
     values, _ = validate(load_params_file(a.config))
     D = a.duration
-    import control  # noqa: F401 - imported before timing: its import takes seconds
+    have = {}
+    for mod in ("scipy", "control"):
+        try:
+            __import__(mod)  # imported before timing: python-control's import takes seconds
+            have[mod] = True
+        except ImportError:
+            have[mod] = False
+            print(f"{mod} not installed (pip install -r bench/requirements.txt): its peer is skipped")
 
     t_ref, ref = timed(lambda: plain_loop.run_numpy(values, D, a.ref_substeps))
     print(f"reference: plain loop, RK4 at H/{a.ref_substeps}, {t_ref:.1f} s")
@@ -101,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"dobc-sim error vs reference: {target:.3g}; plain loop at H: {error(base_rk4, ref):.3g}")
     tol_rows = []
     chosen = TOLERANCES[-1]
-    for tol in TOLERANCES:
+    for tol in TOLERANCES if have["scipy"] else ():
         t_ivp, d_ivp = timed(lambda tol=tol: plain_loop.run_solve_ivp(values, D, tol, tol))
         err = error(d_ivp, ref)
         tol_rows.append((tol, err, t_ivp))
@@ -109,7 +116,8 @@ def main(argv: list[str] | None = None) -> int:
         if err <= target:
             chosen = tol
             break
-    print(f"solve_ivp tolerance chosen: {chosen:g} (the loosest at least as accurate as dobc-sim)")
+    if have["scipy"]:
+        print(f"solve_ivp tolerance chosen: {chosen:g} (the loosest at least as accurate as dobc-sim)")
     sys.stdout.flush()
 
     peers: dict[str, Callable[[], tuple[float, np.ndarray]]] = {
@@ -119,8 +127,10 @@ def main(argv: list[str] | None = None) -> int:
     if a.baseline_tree:
         peers["baseline tree simulate()"] = lambda: tree_run(a.baseline_tree, a.config, D, a.workdir / "base.npy")
     peers["plain numpy loop"] = lambda: timed(lambda: plain_loop.run_numpy(values, D))
-    peers[f"scipy solve_ivp RK45 tol {chosen:g}"] = lambda: timed(lambda: plain_loop.run_solve_ivp(values, D, chosen, chosen))
-    peers["python-control input_output_response"] = lambda: timed(lambda: plain_loop.run_control(values, D))
+    if have["scipy"]:
+        peers[f"scipy solve_ivp RK45 tol {chosen:g}"] = lambda: timed(lambda: plain_loop.run_solve_ivp(values, D, chosen, chosen))
+    if have["control"] and have["scipy"]:
+        peers["python-control input_output_response"] = lambda: timed(lambda: plain_loop.run_control(values, D))
     times: dict[str, list[float]] = {k: [] for k in peers}
     errs: dict[str, float] = {}
     for rep in range(a.repeats):

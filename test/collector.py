@@ -11,11 +11,11 @@ import time
 
 import numpy as np
 import rclpy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from dobc_ros.core.records import write_csv
 from dobc_ros.core.simulate import csv_columns
-from dobc_ros.nodes.common import LOOP_QOS
 from msg_tools.convert import stamp_to_ns
 
 TOPICS = ["state", "reference", "tracking_error", "command", "applied_input", "virtual_control", "disturbance_estimate", "fuzzy_weights"]
@@ -26,8 +26,10 @@ def main() -> int:
     rclpy.init()
     node = rclpy.create_node("collector", namespace="/dobc")
     got: dict[str, dict[int, list[float]]] = {t: {} for t in TOPICS}
+    # keep-all: a collector slowed down by a loaded machine never loses a sample it has not taken yet
+    qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_ALL, depth=1000)
     for t in TOPICS:
-        node.create_subscription(JointState, t, lambda m, t=t: got[t].__setitem__(stamp_to_ns(m.header.stamp), list(m.position)), LOOP_QOS)
+        node.create_subscription(JointState, t, lambda m, t=t: got[t].__setitem__(stamp_to_ns(m.header.stamp), list(m.position)), qos)
     print("collector ready", flush=True)
     end = time.monotonic() + seconds
     last_change, last_count = time.monotonic(), 0

@@ -12,12 +12,15 @@ findings as JSON to OUT.json and exits 0 (on its own or on SIGINT/SIGTERM).
   virtual_control} (receive time, stamp, values) and every /diagnostics status, until SIGINT.
 * ``param-storm OUT NODE RATE SECONDS BASE``: ``gamma`` sets at RATE/s (every 10th one, and the last one,
   refused by Theorem 2), each answer recorded.
+* ``param-cases OUT NODE CASES_JSON``: each ``[name, value]`` set alone; answer and value read back.
+* ``counter OUT TOPIC N1 RATE PAUSE N2 PID SIG``: N1 Int64 at RATE, acked, PAUSE s, N2 at once, then SIG to PID.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
 import signal
 import sys
 import threading
@@ -367,8 +370,12 @@ def monitor(out: Path) -> dict[str, Any]:
     for t in ("state", "command", "applied_input", "disturbance_estimate", "reference", "virtual_control"):
         rec.watch(f"/dobc/{t}")
     print("monitor ready", flush=True)
+    seen = False
     while not _stop.is_set():
         rclpy.spin_once(node, timeout_sec=0.05)
+        if not seen and all(len(v) >= 20 for v in rec.outputs.values()):
+            seen = True
+            print("monitor sees every topic", flush=True)
     res = {"outputs": rec.outputs, "nonfinite": rec.nonfinite, "diag_log": rec.diag_log}
     node.destroy_node()
     return res
@@ -381,7 +388,10 @@ def param_storm(out: Path, target: str, rate: float, seconds: float, base: float
     from rclpy.parameter_client import AsyncParameterClient
 
     node = rclpy.create_node(f"param_storm_{int(base * 1000)}")
-    client = AsyncParameterClient(node, target)
+    # a reply reader deep enough for every reply in flight: the default keep-last 10 drops replies whenever this
+    # client is descheduled for 0.2 s at 50 sets/s (the node did answer them: its log shows each one applied)
+    client = AsyncParameterClient(node, target, qos_profile=QoSProfile(
+        reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=1000))
     if not client.wait_for_services(30.0):
         return {"error": "no parameter services"}
     answers: list[dict[str, Any]] = []
@@ -397,6 +407,7 @@ def param_storm(out: Path, target: str, rate: float, seconds: float, base: float
             r = f.result().results[0]
             answers.append({"value": v, "sent": ts, "answered": time.time(), "ok": r.successful, "reason": r.reason})
         pending = [p for p in pending if not p[0].done()]
+    send_seconds = time.monotonic() - t0
     end = time.monotonic() + 20
     while pending and time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.01)
@@ -406,7 +417,75 @@ def param_storm(out: Path, target: str, rate: float, seconds: float, base: float
         pending = [p for p in pending if not p[0].done()]
     answers.sort(key=lambda a: a["sent"])
     node.destroy_node()
-    return {"sent": n, "answers": answers, "unanswered": len(pending), "seconds": time.monotonic() - t0}
+    return {"sent": n, "answers": answers, "unanswered": len(pending), "seconds": send_seconds}
+
+
+# ------------------------------------------------------------------ param-cases
+
+def param_cases(out: Path, target: str, cases_json: str) -> dict[str, Any]:
+    """Each ``[name, value]`` set on its own; the answer, and the value read back afterwards."""
+    from rclpy.parameter import Parameter, parameter_value_to_python
+    from rclpy.parameter_client import AsyncParameterClient
+
+    node = rclpy.create_node("param_cases")
+    client = AsyncParameterClient(node, target)
+    if not client.wait_for_services(30.0):
+        return {"error": "no parameter services"}
+
+    def call(future: Any) -> Any:
+        rclpy.spin_until_future_complete(node, future, timeout_sec=10.0)
+        return future.result() if future.done() else None
+
+    results = []
+    for name, value in json.loads(cases_json):
+        before = call(client.get_parameters([name]))
+        r = call(client.set_parameters([Parameter(name, value=value)]))
+        after = call(client.get_parameters([name]))
+
+        def val(resp: Any) -> Any:
+            return parameter_value_to_python(resp.values[0]) if resp is not None and resp.values else None
+
+        res = r.results[0] if r is not None and r.results else None
+        results.append({"name": name, "value": value, "answered": res is not None,
+                        "ok": bool(res.successful) if res else None, "reason": res.reason if res else None,
+                        "before": _plain(val(before)), "after": _plain(val(after))})
+    node.destroy_node()
+    return {"results": results}
+
+
+def _plain(v: Any) -> Any:
+    return list(v) if hasattr(v, "__len__") and not isinstance(v, str) else v
+
+
+# ------------------------------------------------------------------ counter
+
+def counter(out: Path, topic: str, n1: int, rate: float, pause: float, n2: int, pid: int, sig: int) -> dict[str, Any]:
+    """Publish ``n1`` Int64 (0, 1, ...) at ``rate``, wait for their acknowledgement and ``pause`` s, publish ``n2``
+    more at once, then send ``sig`` to ``pid`` (the recorder)."""
+    from std_msgs.msg import Int64
+
+    node = rclpy.create_node("counter")
+    pub = node.create_publisher(Int64, topic, QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=n1 + n2,
+                                                         reliability=ReliabilityPolicy.RELIABLE))
+    end = time.monotonic() + 30
+    while pub.get_subscription_count() < 1 and time.monotonic() < end:
+        spin_for(node, 0.05)
+    spin_for(node, 0.3)
+    t0 = time.monotonic()
+    for i in range(n1):
+        while time.monotonic() < t0 + i / rate:
+            time.sleep(0.0005)
+        pub.publish(Int64(data=i))
+    acked1 = pub.wait_for_all_acked(rclpy.duration.Duration(seconds=20))
+    time.sleep(pause)
+    for i in range(n1, n1 + n2):
+        pub.publish(Int64(data=i))
+    acked2 = pub.wait_for_all_acked(rclpy.duration.Duration(seconds=20)) if n2 else True
+    killed_at = time.time()
+    os.kill(pid, sig)
+    print(f"published {n1}+{n2} acked {acked1} {acked2}", flush=True)
+    node.destroy_node()
+    return {"n1": n1, "n2": n2, "acked": [acked1, acked2], "killed_at": killed_at}
 
 
 def main(argv: list[str]) -> int:
@@ -421,6 +500,10 @@ def main(argv: list[str]) -> int:
             res = lockstep_noise(out, float(argv[2]))
         elif mode == "monitor":
             res = monitor(out)
+        elif mode == "param-cases":
+            res = param_cases(out, argv[2], argv[3])
+        elif mode == "counter":
+            res = counter(out, argv[2], int(argv[3]), float(argv[4]), float(argv[5]), int(argv[6]), int(argv[7]), int(argv[8]))
         elif mode == "param-storm":
             res = param_storm(out, argv[2], float(argv[3]), float(argv[4]), float(argv[5]))
         else:

@@ -198,11 +198,15 @@ def test_realtime_run_tracks_within_tolerance_of_sampled_simulation(tmp_path):
     p = subprocess.run([sys.executable, "-m", "dobc_ros.launcher", "--config", str(cfg), "--mode", "realtime", "--duration",
                         str(duration), "--csv", str(out), "--log-dir", str(tmp_path / "logs")],
                        env=ros_env(fresh_domain_id()), capture_output=True, text=True, timeout=150)
+    import re
+
     cols, rt = read_csv(out)
-    span = rt[-1, 0] - rt[0, 0] if len(rt) > 1 else 0.0
-    kept = len(rt) / max(1.0, span * rate)
+    span = rt[-1, 0] - rt[0, 0] if len(rt) > 1 else 0.0  # wall time covered (real-time stamps are ROS time)
+    plant_log = (tmp_path / "logs" / "plant_simulator.log").read_text()
+    reached = re.search(r"(?:stop_time reached|diverged) at t=([0-9.eE+-]+)", plant_log)
+    kept = float(reached.group(1)) / span if reached and span > 0 else 0.0  # simulated time / wall time = ticks kept
     if kept < 0.9:  # the claim is about a loop that keeps its rate; report a starved machine instead of hiding it
-        pytest.xfail(f"real-time loop starved: {len(rt)} samples in {span:.2f} s at {rate:g} Hz ({100 * kept:.0f} %), "
+        pytest.xfail(f"real-time loop starved: the plant kept {100 * kept:.0f} % of its {rate:g} Hz ticks over {span:.2f} s, "
                      f"load average {os.getloadavg()[0]:.1f}")
     assert p.returncode == 0, p.stdout + p.stderr
     sim = simulate(validate(load_params_file(cfg))[0], "sampled", duration)

@@ -97,8 +97,8 @@ class AdaptiveFuzzyControllerNode(DobcNode):
             return
         W = self.ctrl.W
         msgs = [
-            (TOPIC_VIRTUAL, to_msg(JointState(), out.ur, self.out_labels["ur"], s)),  # first: the observer needs it
-            (TOPIC_COMMAND, to_msg(JointState(), out.v, self.out_labels["v"], s)),
+            (TOPIC_COMMAND, to_msg(JointState(), out.v, self.out_labels["v"], s)),  # first: the plant waits for it
+            (TOPIC_VIRTUAL, to_msg(JointState(), out.ur, self.out_labels["ur"], s)),  # the observer needs it at x_{k+1}
             (TOPIC_ERROR, to_msg(JointState(), np.concatenate((out.signals.E[0], out.signals.es)), self.out_labels["err"], s)),
             (TOPIC_WEIGHTS, to_msg(JointState(), np.concatenate(([np.linalg.norm(W)], W.ravel())), self.out_labels["w"], s)),
         ]

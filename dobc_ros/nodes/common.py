@@ -128,8 +128,29 @@ class RateLimitedLogger:
             self.suppressed[cause] = self.suppressed.get(cause, 0) + 1
 
 
+class _Ages(dict):
+    """Input ages by name (set by the nodes each tick), keeping the largest one seen of each in :attr:`largest`
+    and, in :attr:`stale_since`, the wall time [s] of the tick that first saw an input older than :attr:`limit`
+    (the watchdog's threshold) until it is fresh again."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.largest: dict[str, float] = {}
+        self.stale_since: dict[str, float] = {}
+        self.limit: Callable[[], float] = lambda: float("inf")
+
+    def __setitem__(self, name: str, age: float) -> None:
+        super().__setitem__(name, age)
+        if age > self.largest.get(name, -1.0):
+            self.largest[name] = age
+        if age > self.limit():
+            self.stale_since.setdefault(name, time.time())
+        else:
+            self.stale_since.pop(name, None)
+
+
 class LoopTiming:
-    """Period jitter, deadline misses and input age of a timer-driven loop (steady clock)."""
+    """Period jitter, deadline misses and input age (current and largest) of a timer-driven loop (steady clock)."""
 
     def __init__(self, period: float, window: int = 5000) -> None:
         self.period = period
@@ -137,7 +158,7 @@ class LoopTiming:
         self.misses = 0
         self._last: float | None = None
         self.jitter: deque[float] = deque(maxlen=window)
-        self.ages: dict[str, float] = {}
+        self.ages: dict[str, float] = _Ages()
 
     def tick(self) -> None:
         now = time.monotonic()
@@ -157,6 +178,11 @@ class LoopTiming:
                        jitter_max_us=f"{1e6 * a.max():.1f}")
         for name, age in self.ages.items():
             out[f"age_{name}_ms"] = f"{1e3 * age:.3f}"
+        for name, age in getattr(self.ages, "largest", {}).items():
+            out[f"age_max_{name}_ms"] = f"{1e3 * age:.3f}"
+        for name in self.ages:
+            since = getattr(self.ages, "stale_since", {}).get(name)
+            out[f"stale_since_{name}"] = f"{since:.6f}" if since is not None else "-"
         return out
 
 
@@ -189,6 +215,17 @@ class DobcNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, TOPIC_DIAGNOSTICS, DIAGNOSTICS_QOS)
         self._diag_timer = self.create_timer(1.0, self.publish_diagnostics, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.finished: Future = Future()
+
+    @property
+    def timing(self) -> LoopTiming:
+        """The loop's timing record; assigning one ties its staleness threshold to ``stale_after_periods``."""
+        return self._timing
+
+    @timing.setter
+    def timing(self, timing: LoopTiming) -> None:
+        if isinstance(timing.ages, _Ages):
+            timing.ages.limit = lambda: int(self.values["stale_after_periods"]) * timing.period
+        self._timing = timing
 
     def finish(self, code: int) -> None:
         """Stop spinning once what was published is acknowledged (up to 1 s); the process exits with ``code``."""
@@ -332,10 +369,17 @@ class DobcNode(Node):
         return True
 
     def set_status(self, level: bytes, message: str) -> None:
-        """Set the diagnostic level and message (logged when it changes)."""
+        """Set the diagnostic level and message.
+
+        A change is logged (rate-limited per message, so a flapping watchdog cannot flood the log) and
+        stamped exactly on /diagnostics: ``status_since`` (wall time [s] of the change, which the log may
+        have suppressed) and ``status_changes`` (how many so far).
+        """
         if message != self.diag_message:
             name = {DiagnosticStatus.OK: "info", DiagnosticStatus.WARN: "warning"}.get(level, "error")
             self.ratelog.warn(f"status {message}", f"status: {message}", name)
+            self.diag_values["status_since"] = f"{time.time():.6f}"
+            self.diag_values["status_changes"] = str(int(self.diag_values.get("status_changes", "0")) + 1)
         self.diag_level, self.diag_message = level, message
 
     def publish_diagnostics(self) -> None:
@@ -354,6 +398,10 @@ class DobcNode(Node):
 EXIT_SOFTWARE = 70  # an unexpected exception in a node (BSD sysexits EX_SOFTWARE)
 
 
+#: longest single wait of :func:`spin_until` [s]
+SPIN_SLICE = 0.5
+
+
 def make_executor() -> Any:
     """The executor: SingleThreadedExecutor, or rclpy's EventsExecutor with ``DOBC_EXECUTOR=events``."""
     import os
@@ -363,6 +411,20 @@ def make_executor() -> Any:
 
         return EventsExecutor()
     return rclpy.executors.SingleThreadedExecutor()
+
+
+def spin_until(executor: Any, future: Future) -> None:
+    """Spin ``executor`` until ``future`` is done or the context shuts down.
+
+    The wait is cut into slices of :data:`SPIN_SLICE` seconds because rclpy's
+    EventsExecutor (rclpy 9.1, Kilted) never dispatches a timer or a
+    subscription when it is spun without a timeout (``spin()`` or
+    ``spin_until_future_complete(f)``): it busy-waits and ignores SIGINT. With
+    a finite timeout it works; slicing costs nothing measurable with either
+    executor (docs/PERFORMANCE.md).
+    """
+    while rclpy.ok() and not future.done():
+        executor.spin_until_future_complete(future, timeout_sec=SPIN_SLICE)
 
 
 def run_node(factory: Callable[[], DobcNode], args: list[str] | None = None) -> int:
@@ -377,7 +439,7 @@ def run_node(factory: Callable[[], DobcNode], args: list[str] | None = None) -> 
         node = factory()
         executor = make_executor()
         executor.add_node(node)
-        executor.spin_until_future_complete(node.finished)
+        spin_until(executor, node.finished)
         code = node.finished.result() or 0 if node.finished.done() else 0
     except (ConfigError, InvalidParameterValueException, InvalidParameterTypeException) as exc:
         print(f"error: {exc}", file=sys.stderr)

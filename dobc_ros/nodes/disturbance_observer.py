@@ -61,6 +61,8 @@ class DisturbanceObserverNode(DobcNode):
         if self.prev is None:
             # the first sample sets zhat(0) = Dhat(0) - K x_n(0) from the measured state: initial_state is the plant's
             self.obs.hold(x, np.asarray(self.values["initial_disturbance_estimate"], dtype=float))
+            self.get_logger().info(f"estimate initialised at stamp {s} ns from initial_disturbance_estimate: "
+                                   f"Dhat = {self.obs.estimate(x).tolist()}")
         else:
             if drive is None:
                 self.obs.hold(x, self.obs.estimate(self.prev[1]))

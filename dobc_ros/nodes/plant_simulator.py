@@ -80,16 +80,17 @@ class PlantSimulator(DobcNode):
         return self.k * self.T_ns if self.lockstep else self.stamp_k
 
     def publish_state(self) -> None:
+        """Publish the current sample: ``state`` first (the loop's critical path), then ``/clock`` (lockstep)."""
         s = self.stamp()
-        if self.lockstep:
-            msg = ClockMsg()
-            ns_to_stamp(s, msg.clock)
-            self.pub_clock.publish(msg)
         self._sent_at[s] = time.monotonic()
         if len(self._sent_at) > 1000:
             for key in sorted(self._sent_at)[:500]:
                 del self._sent_at[key]
         self.pub_state.publish(to_msg(JointState(), self.x, self.state_labels, s))
+        if self.lockstep:
+            msg = ClockMsg()
+            ns_to_stamp(s, msg.clock)
+            self.pub_clock.publish(msg)
         self._last_sent = time.monotonic()
 
     def apply_parameter_changes(self) -> None:
@@ -103,12 +104,16 @@ class PlantSimulator(DobcNode):
             self.stepper.bound = float(self.values["divergence_bound"])
 
     def step(self, v: np.ndarray) -> None:
-        """Apply ``v`` for one period from the current sample, publish u_k, then x_{k+1}."""
+        """Apply ``v`` for one period from the current sample: publish x_{k+1}, then u_k.
+
+        ``applied_input`` (u_k) goes out after the new state, which is what the
+        other nodes wait for; at the last sample or on divergence it goes out alone.
+        """
         self.apply_parameter_changes()
         u = self.stepper.apply(v)
-        s = self.stamp()
-        self.pub_applied.publish(to_msg(JointState(), u, self.u_labels, s))
+        applied = to_msg(JointState(), u, self.u_labels, self.stamp())
         if self.stop_k is not None and self.k >= self.stop_k:
+            self.pub_applied.publish(applied)
             self.get_logger().info(f"stop_time reached at t={self.k * self.T:.6g} s after {self.k} steps")
             self.exit_code = 0
             self.finish(0)
@@ -118,6 +123,7 @@ class PlantSimulator(DobcNode):
         try:
             self.stepper.check(t + self.T, x_next, self.state_labels)
         except DivergenceError as exc:
+            self.pub_applied.publish(applied)
             self.get_logger().error(str(exc))
             self.set_status(DiagnosticStatus.ERROR, str(exc))
             self.exit_code = 3
@@ -128,6 +134,7 @@ class PlantSimulator(DobcNode):
         if not self.lockstep:
             self.stamp_k = self.get_clock().now().nanoseconds
         self.publish_state()
+        self.pub_applied.publish(applied)
 
     # ------------------------------------------------------------ lockstep
     def lockstep_watch(self) -> None:

@@ -1,0 +1,205 @@
+"""Benchmark 3: the four-node suite in real time: deadline misses, jitter, sense-to-actuate latency, CPU.
+
+For each rate and executor (``--rates 200 500 1000``, ``--executors single events``)
+and repeat, the nodes run ``time_mode: realtime`` for ``--duration`` seconds
+(``dobc-launch``'s :class:`~dobc_ros.launcher.Launch`) while this process
+listens to ``/diagnostics`` and keeps each node's newest status. Reported:
+
+* deadline misses per node, as a rate: ``misses / (ticks + misses)``
+  (:class:`dobc_ros.nodes.common.LoopTiming`: a tick later than 1.5 periods
+  counts the periods it skipped);
+* period jitter ``|dt - T|`` p50/p99/max (each node's last 5000 periods);
+* sense-to-actuate latency p50/p99/max (the plant: state stamp -> command
+  received for it, last 20000 samples);
+* watchdog trips: status changes away from "ok" logged by any node
+  (``status: no command ...``, ``status: no state ...``, stale inputs);
+* CPU per node: ``(utime + stime)`` from ``/proc/PID/stat`` over the run, in
+  percent of one core.
+
+A rate "runs reliably" when no watchdog tripped after the start-up second and
+the misses stay under 0.5 %.
+
+Usage::
+
+    python bench/realtime.py [--rates 200 500 1000] [--duration 10] [--repeats 5] [--executors single events]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _common import CONFIG, NODES, header, ros_env  # noqa: E402
+
+from dobc_ros.launcher import Launch  # noqa: E402
+
+CLK_TCK = os.sysconf("SC_CLK_TCK")
+TRIP = re.compile(r"status: (no |.*stale|.*missing)")
+
+
+def cpu_seconds(pid: int) -> float:
+    """utime + stime of a process [s] (0 if it is gone)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / CLK_TCK
+
+
+def rate_config(config: Path, rate: float, out: Path) -> Path:
+    """A copy of ``config`` with ``control_rate`` set to ``rate``."""
+    doc = yaml.safe_load(config.read_text())
+    doc["/**"]["ros__parameters"]["control_rate"] = float(rate)
+    out.write_text(yaml.safe_dump(doc))
+    return out
+
+
+class DiagnosticsListener:
+    """Keeps the newest /diagnostics status of every node (in this process's own rclpy context)."""
+
+    def __init__(self, domain_id: int) -> None:
+        import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        from dobc_ros.nodes.common import DIAGNOSTICS_QOS
+
+        self.rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node("bench_diagnostics", context=self.context)
+        self.latest: dict[str, dict[str, str]] = {}
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on, DIAGNOSTICS_QOS)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def _on(self, msg: Any) -> None:
+        for st in msg.status:
+            self.latest[st.name] = {kv.key: kv.value for kv in st.values} | {"_level": str(st.level[0] if isinstance(st.level, bytes) else st.level), "_message": st.message}
+
+    def spin(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self) -> None:
+        self.node.destroy_node()
+        self.context.try_shutdown()
+
+
+def run_once(config: Path, duration: float, domain_id: int, executor: str, logdir: Path, listener: DiagnosticsListener) -> dict[str, Any]:
+    """One real-time run; returns the per-node diagnostics, CPU and watchdog trips."""
+    listener.latest.clear()
+    launch = Launch(str(config), "realtime", duration, domain_id=domain_id, logdir=str(logdir))
+    launch.env.update(ros_env(domain_id, executor))
+    cpu0: dict[str, float] = {}
+    t_cpu0 = 0.0
+    code = None
+    try:
+        launch.start()
+        listener.spin(2.0)  # start-up (imports, discovery): not measured
+        cpu0 = {n: cpu_seconds(launch.procs[n].pid) for n in NODES}
+        t_cpu0 = time.monotonic()
+        end = time.monotonic() + duration + 60.0
+        while time.monotonic() < end and launch.procs["plant_simulator"].poll() is None:
+            listener.spin(0.2)
+            cpu1 = {n: cpu_seconds(launch.procs[n].pid) for n in NODES}
+            t_cpu1 = time.monotonic()
+        code = launch.procs["plant_simulator"].poll()
+    finally:
+        launch.stop()
+    cpu = {n: 100.0 * (cpu1[n] - cpu0[n]) / (t_cpu1 - t_cpu0) for n in NODES}
+    diag = {name.rsplit("/", 1)[-1]: vals for name, vals in listener.latest.items()}
+    trips = {}
+    for n in NODES:
+        log = (logdir / f"{n}.log").read_text(errors="replace")
+        trips[n] = [line.split("]: ", 1)[-1][:120] for line in log.splitlines() if TRIP.search(line)]
+    return dict(code=code, cpu=cpu, diag=diag, trips=trips)
+
+
+def summarise(rate: float, executor: str, runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """Medians over repeats of the per-run figures."""
+    def med(values: list[float]) -> float:
+        values = [v for v in values if v == v]
+        return statistics.median(values) if values else float("nan")
+
+    def num(d: dict[str, str], key: str) -> float:
+        try:
+            return float(d[key])
+        except (KeyError, ValueError):
+            return float("nan")
+
+    out: dict[str, Any] = dict(rate=rate, executor=executor, repeats=len(runs), completed=sum(r["code"] == 0 for r in runs))
+    for n in ("plant_simulator", "disturbance_observer", "adaptive_fuzzy_controller"):
+        miss = []
+        for r in runs:
+            d = r["diag"].get(n, {})
+            ticks, misses = num(d, "ticks"), num(d, "deadline_misses")
+            miss.append(100.0 * misses / (ticks + misses) if ticks == ticks and ticks + misses > 0 else float("nan"))
+        out[f"{n}.miss_pct"] = med(miss)
+        for k in ("jitter_p50_us", "jitter_p99_us", "jitter_max_us"):
+            out[f"{n}.{k}"] = med([num(r["diag"].get(n, {}), k) for r in runs])
+    for k in ("latency_p50_ms", "latency_p99_ms", "latency_max_ms"):
+        out[f"latency.{k}"] = med([num(r["diag"].get("plant_simulator", {}), k) for r in runs])
+    for n in NODES:
+        out[f"cpu.{n}"] = med([r["cpu"][n] for r in runs])
+    out["trips"] = [sum(len(t) for t in r["trips"].values()) for r in runs]
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", type=Path, default=CONFIG)
+    ap.add_argument("--rates", type=float, nargs="+", default=[200.0, 500.0, 1000.0])
+    ap.add_argument("--duration", type=float, default=10.0)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--executors", nargs="+", default=["single", "events"], choices=["single", "events"])
+    ap.add_argument("--domain-id", type=int, default=216)
+    ap.add_argument("--json", type=Path)
+    a = ap.parse_args(argv)
+    header(f"realtime: rates {a.rates}, {a.duration:g} s per run, {a.repeats} repeats, executors {a.executors}")
+    listener = DiagnosticsListener(a.domain_id)
+    runs: dict[tuple[float, str], list[dict[str, Any]]] = {}
+    try:
+        with tempfile.TemporaryDirectory(prefix="dobc-bench-rt-") as tmp:
+            for rep in range(a.repeats):
+                for rate in a.rates:
+                    cfg = rate_config(a.config, rate, Path(tmp) / f"rate{rate:g}.yaml")
+                    for ex in a.executors:
+                        r = run_once(cfg, a.duration, a.domain_id, ex, Path(tmp) / f"{rate:g}-{ex}-{rep}", listener)
+                        runs.setdefault((rate, ex), []).append(r)
+                        p = r["diag"].get("plant_simulator", {})
+                        print(f"repeat {rep + 1} {rate:g} Hz {ex}: exit {r['code']}, plant ticks {p.get('ticks')} misses {p.get('deadline_misses')}, "
+                              f"latency p50/p99/max {p.get('latency_p50_ms')}/{p.get('latency_p99_ms')}/{p.get('latency_max_ms')} ms, "
+                              f"trips {sum(len(t) for t in r['trips'].values())}, cpu " + " ".join(f"{v:.0f}%" for v in r["cpu"].values()), flush=True)
+    finally:
+        listener.close()
+    rows = [summarise(rate, ex, rs) for (rate, ex), rs in runs.items()]
+    short = {"plant_simulator": "plant", "disturbance_observer": "observer", "adaptive_fuzzy_controller": "controller"}
+    print("\n| rate [Hz] | executor | misses plant / obs / ctrl [%] | jitter p50 / p99 / max, plant [us] | latency p50 / p99 / max [ms] |"
+          " watchdog trips per run | CPU plant / obs / ctrl / ref [% of a core] |")
+    print("|---|---|---|---|---|---|---|")
+    for r in rows:
+        miss = " / ".join(f"{r[f'{n}.miss_pct']:.2f}" for n in short)
+        jit = " / ".join(f"{r[f'plant_simulator.{k}']:.0f}" for k in ("jitter_p50_us", "jitter_p99_us", "jitter_max_us"))
+        lat = " / ".join(f"{r[f'latency.{k}']:.3f}" for k in ("latency_p50_ms", "latency_p99_ms", "latency_max_ms"))
+        cpu = " / ".join(f"{r[f'cpu.{n}']:.0f}" for n in NODES)
+        print(f"| {r['rate']:g} | {r['executor']} | {miss} | {jit} | {lat} | {r['trips']} | {cpu} |")
+    if a.json:
+        a.json.write_text(json.dumps(dict(rows=rows, runs={f"{k[0]:g}-{k[1]}": v for k, v in runs.items()}), indent=1, default=str))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

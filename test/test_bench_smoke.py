@@ -1,0 +1,47 @@
+"""Every benchmark of bench/ runs once in a tiny configuration, so that none of them rots.
+
+These are not timing tests: nothing here asserts a wall-clock time. The
+multi-process ones use a ROS_DOMAIN_ID in 200-230 (the benchmarks' range).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from ros_helpers import ROOT
+
+BENCH = ROOT / "bench"
+DOMAIN = str(220 + os.getpid() % 10)
+
+
+def _run(script: str, *args: str, timeout: float = 240) -> str:
+    p = subprocess.run([sys.executable, str(BENCH / script), *args], cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    assert "machine:" in p.stdout
+    return p.stdout
+
+
+def test_sim_speed_smoke(tmp_path):
+    out = _run("sim_speed.py", "--duration", "0.05", "--repeats", "1", "--ref-substeps", "2", "--workdir", str(tmp_path))
+    assert "| dobc-sim simulate() |" in out and "| plain numpy loop |" in out
+
+
+@pytest.mark.timeout(300)
+def test_lockstep_throughput_smoke():
+    out = _run("lockstep_throughput.py", "--duration", "0.2", "--repeats", "1", "--pings", "50", "--domain-id", DOMAIN)
+    assert "| single |" in out and "| events |" in out
+
+
+@pytest.mark.timeout(300)
+def test_realtime_smoke():
+    out = _run("realtime.py", "--rates", "100", "--duration", "1", "--repeats", "1", "--domain-id", DOMAIN)
+    assert "| 100 | single |" in out and "| 100 | events |" in out
+
+
+def test_scaling_smoke():
+    out = _run("scaling.py", "--duration", "0.01", "--repeats", "1")
+    assert "2401" in out and "m = 8" in out
