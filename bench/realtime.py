@@ -5,14 +5,16 @@ and repeat, the nodes run ``time_mode: realtime`` for ``--duration`` seconds
 (``dobc-launch``'s :class:`~dobc_ros.launcher.Launch`) while this process
 listens to ``/diagnostics`` and keeps each node's newest status. Reported:
 
-* deadline misses per node, as a rate: ``misses / (ticks + misses)``
-  (:class:`dobc_ros.nodes.common.LoopTiming`: a tick later than 1.5 periods
-  counts the periods it skipped);
-* period jitter ``|dt - T|`` p50/p99/max (each node's last 5000 periods);
+* deadline misses per node, as a rate: ``misses / (ticks + misses)`` inside the
+  measured window (:class:`dobc_ros.nodes.common.LoopTiming`: a tick later than
+  1.5 periods counts the periods it skipped);
+* period jitter ``|dt - T|`` p50/p99/max (each node's last 5000 periods, so at
+  low rates the start-up is inside);
 * sense-to-actuate latency p50/p99/max (the plant: state stamp -> command
-  received for it, last 20000 samples);
-* watchdog trips: status changes away from "ok" logged by any node
-  (``status: no command ...``, ``status: no state ...``, stale inputs);
+  received for it, last 20000 samples, start-up included);
+* watchdog trips: status changes away from "ok" logged by any node inside the
+  measured window (``status: no command ...``, ``status: no state ...``, stale
+  inputs; the log is rate-limited to one line per cause and second);
 * CPU per node: ``(utime + stime)`` from ``/proc/PID/stat`` over the run, in
   percent of one core.
 
@@ -98,17 +100,29 @@ class DiagnosticsListener:
         self.context.try_shutdown()
 
 
+_STAMP = re.compile(r"\[(\d+\.\d+)\]")
+
+
 def run_once(config: Path, duration: float, domain_id: int, executor: str, logdir: Path, listener: DiagnosticsListener) -> dict[str, Any]:
-    """One real-time run; returns the per-node diagnostics, CPU and watchdog trips."""
+    """One real-time run.
+
+    The measured window starts 2 s after the processes (imports, discovery, the
+    first samples) and ends when the plant reaches ``stop_time``: deadline misses,
+    ticks and watchdog trips are counted inside it only (the others watching the
+    plant stop, and the plant waiting for its first command, are not trips).
+    """
     listener.latest.clear()
     launch = Launch(str(config), "realtime", duration, domain_id=domain_id, logdir=str(logdir))
     launch.env.update(ros_env(domain_id, executor))
     cpu0: dict[str, float] = {}
-    t_cpu0 = 0.0
+    cpu1: dict[str, float] = {}
+    t_cpu0 = t_cpu1 = 0.0
     code = None
     try:
         launch.start()
-        listener.spin(2.0)  # start-up (imports, discovery): not measured
+        listener.spin(3.0)  # start-up (imports, discovery): not measured
+        diag0 = {name.rsplit("/", 1)[-1]: dict(vals) for name, vals in listener.latest.items()}
+        window_start = time.time()
         cpu0 = {n: cpu_seconds(launch.procs[n].pid) for n in NODES}
         t_cpu0 = time.monotonic()
         end = time.monotonic() + duration + 60.0
@@ -119,13 +133,20 @@ def run_once(config: Path, duration: float, domain_id: int, executor: str, logdi
         code = launch.procs["plant_simulator"].poll()
     finally:
         launch.stop()
-    cpu = {n: 100.0 * (cpu1[n] - cpu0[n]) / (t_cpu1 - t_cpu0) for n in NODES}
+    cpu = {n: 100.0 * (cpu1.get(n, 0.0) - cpu0.get(n, 0.0)) / max(t_cpu1 - t_cpu0, 1e-9) for n in NODES}
     diag = {name.rsplit("/", 1)[-1]: vals for name, vals in listener.latest.items()}
+    plant_log = (logdir / "plant_simulator.log").read_text(errors="replace")
+    stop = next((float(m.group(1)) for line in plant_log.splitlines() if "stop_time reached" in line
+                 for m in [_STAMP.search(line)] if m), float("inf"))
     trips = {}
     for n in NODES:
         log = (logdir / f"{n}.log").read_text(errors="replace")
-        trips[n] = [line.split("]: ", 1)[-1][:120] for line in log.splitlines() if TRIP.search(line)]
-    return dict(code=code, cpu=cpu, diag=diag, trips=trips)
+        trips[n] = []
+        for line in log.splitlines():
+            m = _STAMP.search(line)
+            if TRIP.search(line) and m and window_start <= float(m.group(1)) < stop:
+                trips[n].append(line[:160])
+    return dict(code=code, cpu=cpu, diag=diag, diag0=diag0, trips=trips, window=[window_start, stop])
 
 
 def summarise(rate: float, executor: str, runs: list[dict[str, Any]]) -> dict[str, Any]:
@@ -144,8 +165,9 @@ def summarise(rate: float, executor: str, runs: list[dict[str, Any]]) -> dict[st
     for n in ("plant_simulator", "disturbance_observer", "adaptive_fuzzy_controller"):
         miss = []
         for r in runs:
-            d = r["diag"].get(n, {})
-            ticks, misses = num(d, "ticks"), num(d, "deadline_misses")
+            d, d0 = r["diag"].get(n, {}), r["diag0"].get(n, {})
+            ticks = num(d, "ticks") - (num(d0, "ticks") if "ticks" in d0 else 0.0)
+            misses = num(d, "deadline_misses") - (num(d0, "deadline_misses") if "deadline_misses" in d0 else 0.0)
             miss.append(100.0 * misses / (ticks + misses) if ticks == ticks and ticks + misses > 0 else float("nan"))
         out[f"{n}.miss_pct"] = med(miss)
         for k in ("jitter_p50_us", "jitter_p99_us", "jitter_max_us"):

@@ -45,3 +45,9 @@ def test_realtime_smoke():
 def test_scaling_smoke():
     out = _run("scaling.py", "--duration", "0.01", "--repeats", "1")
     assert "2401" in out and "m = 8" in out
+
+
+@pytest.mark.timeout(300)
+def test_profile_nodes_smoke():
+    out = _run("profile_nodes.py", "--mode", "realtime", "--rate", "100", "--settle", "2", "--seconds", "1", "--domain-id", DOMAIN)
+    assert "plant_simulator" in out
