@@ -32,7 +32,7 @@ setup(
         "bag": ["rosbags>=0.10", "mcap-ros2-support"],
         "dask": ["dask[distributed]"],
         "test": ["pytest", "pytest-timeout", "ruff", "mypy", "types-PyYAML", "rosbags>=0.10", "mcap-ros2-support",
-                 "colcon-common-extensions", "dask[distributed]"],
+                 "colcon-common-extensions", "dask[distributed]", "py-spy"],
     },
     zip_safe=True,
     maintainer="dobc_ros developers",

@@ -71,7 +71,8 @@ class PlantSimulator(DobcNode):
         else:
             self.latest_cmd: tuple[int, np.ndarray, float] | None = None
             self.stamp_k = self.get_clock().now().nanoseconds
-            self.publish_state()
+            self.started = False  # real time too starts once its peers are matched, so t = 0 is not spent open loop
+            self._ready_since = None
             self.create_timer(self.T, self.realtime_tick, clock=self._wall)
 
     # ------------------------------------------------------------ shared
@@ -188,6 +189,18 @@ class PlantSimulator(DobcNode):
 
     # ------------------------------------------------------------ real time
     def realtime_tick(self) -> None:
+        if not self.started:
+            now = time.monotonic()
+            if not self.peers_matched():
+                return
+            self._ready_since = self._ready_since or now
+            if now - self._ready_since < START_SETTLE:
+                return
+            self.started = True
+            self.get_logger().info("peers matched: starting the real-time run")
+            self.stamp_k = self.get_clock().now().nanoseconds
+            self.publish_state()
+            return
         self.timing.tick()
         limit = int(self.values["stale_after_periods"]) * self.T
         cmd = self.latest_cmd
