@@ -185,6 +185,7 @@ def test_colcon_build_layout_and_executables_start(tmp_path):
 REALTIME = ROOT / "config" / "paper_sec5_working_realtime.yaml"  # 200 Hz, K = 20: see the head of that file
 
 
+@pytest.mark.load_sensitive  # open: diverged in 1 of the last 3 CI-like runs even with >= 90 % of ticks kept (issue 3 note)
 def test_realtime_run_tracks_within_tolerance_of_sampled_simulation(tmp_path):
     """Real time with the shipped real-time config: the loop completes, and its tracking error after the 2 s
     transient has an RMS within 1.5x + 0.01 of the sampled simulation's and a max inside Fig. 3's 0.3 (timer
