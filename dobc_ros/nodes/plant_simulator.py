@@ -33,7 +33,7 @@ from dobc_ros.nodes.common import CLOCK_QOS, LOOP_QOS, LOOP_TOPICS, TOPIC_APPLIE
 from msg_tools.convert import MessageError, from_msg, ns_to_stamp, state_labels, to_msg, vector_labels
 
 RESEND_AFTER = 0.25  # s of wall time without the current command before the state is re-sent (lockstep)
-START_SETTLE = 0.3   # s to wait after the subscribers are matched, before x_0 (lockstep)
+START_SETTLE = 1.0   # s to wait after the subscribers are matched, before x_0: graph discovery precedes endpoint matching
 
 
 class PlantSimulator(DobcNode):
