@@ -24,7 +24,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
 
-from dobc_ros.core.build import build_controller, controller_gains, period
+from dobc_ros.core.build import build_controller, controller_gains
 from dobc_ros.core.config import CONTROLLER, n_rules
 from dobc_ros.core.errors import SingularGainError
 from dobc_ros.nodes.common import (
@@ -51,11 +51,7 @@ class AdaptiveFuzzyControllerNode(DobcNode):
     def __init__(self) -> None:
         super().__init__(CONTROLLER)
         v = self.values
-        self.n, self.m = int(v["n"]), int(v["m"])
-        self.T = period(v)
-        self.T_ns = int(round(1e9 * self.T))
         self.ctrl = build_controller(v)
-        self.lockstep = v["time_mode"] == "lockstep"
         self.labels = {
             TOPIC_STATE: state_labels(self.n, self.m), TOPIC_REFERENCE: reference_labels(self.n, self.m),
             TOPIC_DISTURBANCE: vector_labels("dhat", self.m),

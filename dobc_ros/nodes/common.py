@@ -35,6 +35,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 
+from dobc_ros.core.build import period
 from dobc_ros.core.config import SCHEMA, ParamSpec, check_scalar, coerce, cross_check, defaults, specs_for
 from dobc_ros.core.errors import ConfigError
 
@@ -207,6 +208,11 @@ class DobcNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)  # registered before the declarations
         self._declare_all()
         self._declaring = False
+        # structural (read-only) values every node needs: orders, control period, time mode
+        self.n, self.m = int(self.values["n"]), int(self.values["m"])
+        self.T = period(self.values)
+        self.T_ns = int(round(1e9 * self.T))
+        self.lockstep = self.values["time_mode"] == "lockstep"
         try:
             for w in cross_check(self.values, self._specs):
                 self.get_logger().warning(w)

@@ -21,7 +21,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
 
-from dobc_ros.core.build import build_observer, observer_gain, period
+from dobc_ros.core.build import build_observer, observer_gain
 from dobc_ros.core.config import OBSERVER
 from dobc_ros.nodes.common import LOOP_QOS, TOPIC_COMMAND, TOPIC_DISTURBANCE, TOPIC_STATE, TOPIC_VIRTUAL, DobcNode, LoopTiming, run_node
 from msg_tools.convert import MessageError, from_msg, state_labels, to_msg, vector_labels
@@ -33,11 +33,7 @@ class DisturbanceObserverNode(DobcNode):
     def __init__(self) -> None:
         super().__init__(OBSERVER)
         v = self.values
-        self.n, self.m = int(v["n"]), int(v["m"])
-        self.T = period(v)
-        self.T_ns = int(round(1e9 * self.T))
         self.obs = build_observer(v)
-        self.lockstep = v["time_mode"] == "lockstep"
         self.state_labels = state_labels(self.n, self.m)
         drive_topic, prefix = (TOPIC_VIRTUAL, "ur") if self.obs.drive == "virtual_control" else (TOPIC_COMMAND, "v")
         self.drive_topic = drive_topic

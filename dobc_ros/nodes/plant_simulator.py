@@ -25,7 +25,7 @@ from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
-from dobc_ros.core.build import build_plant, period
+from dobc_ros.core.build import build_plant
 from dobc_ros.core.config import PLANT
 from dobc_ros.core.errors import DivergenceError
 from dobc_ros.core.step import build_plant_stepper
@@ -42,14 +42,10 @@ class PlantSimulator(DobcNode):
     def __init__(self) -> None:
         super().__init__(PLANT)
         v = self.values
-        self.n, self.m = int(v["n"]), int(v["m"])
-        self.T = period(v)
-        self.T_ns = int(round(1e9 * self.T))
         self.plant = build_plant(v)
         self.stepper = build_plant_stepper(v, self.plant)
         self.x = np.asarray(v["initial_state"], dtype=float)
         self.k = 0
-        self.lockstep = v["time_mode"] == "lockstep"
         self.stop_k = int(round(v["stop_time"] / self.T)) if v["stop_time"] > 0 else None
         self.exit_code: int | None = None
         self.state_labels = state_labels(self.n, self.m)

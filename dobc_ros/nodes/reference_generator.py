@@ -14,7 +14,7 @@ from __future__ import annotations
 from rclpy.clock import Clock, ClockType
 from sensor_msgs.msg import JointState
 
-from dobc_ros.core.build import build_reference, period
+from dobc_ros.core.build import build_reference
 from dobc_ros.core.config import REFERENCE, cross_check
 from dobc_ros.core.errors import ConfigError
 from dobc_ros.nodes.common import LOOP_QOS, TOPIC_REFERENCE, TOPIC_STATE, DobcNode, run_node
@@ -27,11 +27,7 @@ class ReferenceGenerator(DobcNode):
     def __init__(self) -> None:
         super().__init__(REFERENCE)
         v = self.values
-        self.n, self.m = int(v["n"]), int(v["m"])
-        self.T = period(v)
-        self.T_ns = int(round(1e9 * self.T))
         self.ref = build_reference(v)
-        self.lockstep = v["time_mode"] == "lockstep"
         self.labels = reference_labels(self.n, self.m)
         self.state_labels = state_labels(self.n, self.m)
         self.pub = self.create_publisher(JointState, TOPIC_REFERENCE, LOOP_QOS)
