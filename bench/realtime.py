@@ -1,6 +1,6 @@
 """Benchmark 3: the four-node suite in real time: deadline misses, jitter, sense-to-actuate latency, CPU.
 
-For each rate and executor (``--rates 200 500 1000``, ``--executors single events``)
+For each rate, executor and trigger (``--rates 200 500 1000``, ``--executors single events``, ``--triggers sample timer``)
 and repeat, the nodes run ``time_mode: realtime`` for ``--duration`` seconds
 (``dobc-launch``'s :class:`~dobc_ros.launcher.Launch`) while this process
 listens to ``/diagnostics`` and keeps each node's newest status. Reported:
@@ -23,7 +23,7 @@ the misses stay under 0.5 %.
 
 Usage::
 
-    python bench/realtime.py [--rates 200 500 1000] [--duration 10] [--repeats 5] [--executors single events]
+    python bench/realtime.py [--rates 200 500 1000] [--duration 10] [--repeats 5] [--executors single events] [--triggers sample timer]
 """
 
 from __future__ import annotations
@@ -60,10 +60,11 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / CLK_TCK
 
 
-def rate_config(config: Path, rate: float, out: Path) -> Path:
-    """A copy of ``config`` with ``control_rate`` set to ``rate``."""
+def rate_config(config: Path, rate: float, out: Path, trigger: str = "sample") -> Path:
+    """A copy of ``config`` with ``control_rate`` set to ``rate`` and ``realtime_trigger`` to ``trigger``."""
     doc = yaml.safe_load(config.read_text())
     doc["/**"]["ros__parameters"]["control_rate"] = float(rate)
+    doc["/**"]["ros__parameters"]["realtime_trigger"] = trigger
     out.write_text(yaml.safe_dump(doc))
     return out
 
@@ -187,29 +188,31 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=10.0)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--executors", nargs="+", default=["single", "events"], choices=["single", "events"])
+    ap.add_argument("--triggers", nargs="+", default=["sample"], choices=["sample", "timer"],
+                    help="realtime_trigger of the observer, controller and reference generator")
     ap.add_argument("--domain-id", type=int, default=216)
     ap.add_argument("--json", type=Path)
     a = ap.parse_args(argv)
-    header(f"realtime: rates {a.rates}, {a.duration:g} s per run, {a.repeats} repeats, executors {a.executors}")
+    header(f"realtime: rates {a.rates}, {a.duration:g} s per run, {a.repeats} repeats, executors {a.executors}, triggers {a.triggers}")
     listener = DiagnosticsListener(a.domain_id)
     runs: dict[tuple[float, str], list[dict[str, Any]]] = {}
     try:
         with tempfile.TemporaryDirectory(prefix="dobc-bench-rt-") as tmp:
             for rep in range(a.repeats):
                 for rate in a.rates:
-                    cfg = rate_config(a.config, rate, Path(tmp) / f"rate{rate:g}.yaml")
-                    for ex in a.executors:
-                        r = run_once(cfg, a.duration, a.domain_id, ex, Path(tmp) / f"{rate:g}-{ex}-{rep}", listener)
-                        runs.setdefault((rate, ex), []).append(r)
+                    for trig, ex in [(t, e) for t in a.triggers for e in a.executors]:
+                        cfg = rate_config(a.config, rate, Path(tmp) / f"rate{rate:g}-{trig}.yaml", trig)
+                        r = run_once(cfg, a.duration, a.domain_id, ex, Path(tmp) / f"{rate:g}-{trig}-{ex}-{rep}", listener)
+                        runs.setdefault((rate, f"{ex}, {trig}"), []).append(r)
                         p = r["diag"].get("plant_simulator", {})
-                        print(f"repeat {rep + 1} {rate:g} Hz {ex}: exit {r['code']}, plant ticks {p.get('ticks')} misses {p.get('deadline_misses')}, "
+                        print(f"repeat {rep + 1} {rate:g} Hz {ex} {trig}: exit {r['code']}, plant ticks {p.get('ticks')} misses {p.get('deadline_misses')}, "
                               f"latency p50/p99/max {p.get('latency_p50_ms')}/{p.get('latency_p99_ms')}/{p.get('latency_max_ms')} ms, "
                               f"trips {sum(len(t) for t in r['trips'].values())}, cpu " + " ".join(f"{v:.0f}%" for v in r["cpu"].values()), flush=True)
     finally:
         listener.close()
     rows = [summarise(rate, ex, rs) for (rate, ex), rs in runs.items()]
     short = {"plant_simulator": "plant", "disturbance_observer": "observer", "adaptive_fuzzy_controller": "controller"}
-    print("\n| rate [Hz] | executor | misses plant / obs / ctrl [%] | jitter p50 / p99 / max, plant [us] | latency p50 / p99 / max [ms] |"
+    print("\n| rate [Hz] | executor, trigger | misses plant / obs / ctrl [%] | jitter p50 / p99 / max, plant [us] | latency p50 / p99 / max [ms] |"
           " watchdog trips per run | CPU plant / obs / ctrl / ref [% of a core] |")
     print("|---|---|---|---|---|---|---|")
     for r in rows:

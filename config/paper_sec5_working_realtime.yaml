@@ -1,12 +1,12 @@
 # REAL-TIME variant of config/paper_sec5_working.yaml, for `dobc-launch --mode realtime`.
-# Two changes from the working configuration, both for real time on a 2-core machine:
-#   control_rate 1000 -> 200 Hz: four Python processes on wall-clock timers do not sustain 1 kHz here
-#     (docs/PERFORMANCE.md); 200 Hz does.
-#   observer_gain K 200 -> 20: in real time every node samples the newest input on its own timer, so an input
-#     is on average 1-2 periods old (5-10 ms at 200 Hz). The observer loop then has K * delay ~ 1-2 and the
-#     run degrades or diverges (measured: 200 Hz with K = 200 diverged under load; K = 20 tracked with RMS e
-#     0.023 / 0.025 against the sampled simulation's 0.022 / 0.023). K = 20 lies inside the working region
-#     of the reproduction study (docs/reproduction/FINDINGS.md section 5).
+# One change from the working configuration:
+#   control_rate 1000 -> 200 Hz: four Python processes (plus the recorder) on 2 shared cores answer only part
+#     of the periods at 1 kHz (measured: 35 % of 8000 periods had a command; the run tracks, RMS e after 2 s
+#     0.033 / 0.025 against the sampled simulation's 0.022 / 0.023, max 0.075). At 200 Hz every period is
+#     answered: RMS 0.0218 / 0.0229 against 0.0219 / 0.0229; at 500 Hz 73 % of the periods, RMS 0.021 / 0.025.
+#     Measured with the default sample-driven nodes and EventsExecutor (docs/PERFORMANCE.md, "Real time").
+#   (An earlier version also lowered K to 20 because timer-driven nodes added 1-2 periods of input age; the
+#   sample-driven nodes do not, and K = 200 tracks as above.)
 # Chen, Chen & Wu (2014), Section 6 example (eq. 52) with the Section 5 controller
 # (eqs. 41, 46-48, 51): the closest configuration found under which the scheme stays
 # bounded over 0-25 s, tracks with errors of the order of Fig. 3 and visibly saturates
@@ -53,7 +53,7 @@
     disturbance_gain: 1.0                       # d as printed
 /**/disturbance_observer:
   ros__parameters:
-    observer_gain: [20.0]                       # CHANGED for real time from K = 200 I (see the head of this file)
+    observer_gain: [200.0]                      # K = 200 I as printed
     initial_disturbance_estimate: [0.0, 0.1]    # "d1 = 0, d2 = 0.1" read as Dhat(0)
     observer_drive: virtual_control             # eq. (46): driven by u_r
 /**/adaptive_fuzzy_controller:

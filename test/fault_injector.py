@@ -277,7 +277,8 @@ def bad_input(out: Path, spec_path: str) -> dict[str, Any]:
                     if t is plant_cmd:
                         older = [s for s in plant_states if s < (t.last_clean or 0)]
                         stamp = {"backwards": older[-3] if len(older) >= 3 else 0, "repeat": t.last_clean,
-                                 "future": now + 2_000_000_000, "unknown": now}[case]
+                                 "future": now + 2_000_000_000,
+                                 "unknown": (plant_states[-1] if plant_states else now) + int(T * 5e8)}[case]  # between samples
                     else:
                         stamp = {"backwards": (t.last_clean or 0) - 1_000_000, "repeat": t.last_clean,
                                  "future": now + 2_000_000_000}[case]

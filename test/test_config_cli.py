@@ -9,7 +9,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from dobc_ros import sim
-from dobc_ros.core.config import SCHEMA, dump_params, load_params_file, validate
+from dobc_ros.core.config import SCHEMA, cross_check, dump_params, load_params_file, validate
 from dobc_ros.core.errors import ConfigError
 from dobc_ros.core.metrics import compute_metrics
 from dobc_ros.core.records import read_csv
@@ -175,3 +175,28 @@ def test_parameter_reference_is_in_sync():
     from dobc_ros.core.config import schema_markdown
 
     assert (ROOT / "docs" / "PARAMETERS.md").read_text() == schema_markdown(), "run: python -m dobc_ros.core.config > docs/PARAMETERS.md"
+
+
+@pytest.mark.parametrize("changed,bad,message", [
+    (["saturation_upper"], {"saturation_lower": [5.0, 5.0]}, "saturation_lower must be <= saturation_upper"),
+    (["k"], {"k": [-1.0]}, "Hurwitz"),
+    (["observer_gain"], {"observer_gain": [0.5]}, "K - I > 0"),
+    (["fuzzy_centres"], {"initial_weights": [0.1, 0.2]}, "initial_weights must have length"),  # r changed under W0
+    (["m"], {"saturation_lower": [0.0]}, "saturation_lower must have length m"),
+])
+def test_live_cross_check_checks_every_condition_the_change_takes_part_in(changed, bad, message):
+    """cross_check(..., changed) re-checks each condition that involves a changed name, also through n, m or r."""
+    values = validate({})[0] | bad
+    with pytest.raises(ConfigError, match=message):
+        cross_check(values, list(SCHEMA), changed)
+    with pytest.raises(ConfigError, match=message):
+        cross_check(values, list(SCHEMA))  # and the full check agrees
+
+
+def test_live_cross_check_skips_conditions_the_change_does_not_touch():
+    """A violated condition that no changed name takes part in is not re-evaluated (it held when it was accepted)."""
+    values = validate({})[0] | {"k": [-1.0]}
+    assert cross_check(values, list(SCHEMA), ["gamma"]) == []
+    _, warnings = validate({"observer_gain": [1.2]})
+    assert any("K - 1.5 I" in w for w in warnings)
+    assert cross_check(validate({"observer_gain": [1.2]})[0], list(SCHEMA), ["gamma"]) == []  # warned once, not per set

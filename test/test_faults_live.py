@@ -125,13 +125,17 @@ def test_bad_input_on_every_subscribed_topic_is_rejected_counted_and_rate_limite
 
     from fault_injector import CONTENT_CASES, REPEATS, STAMP_CASES
 
-    ov = overlay(tmp_path, BAD_INPUT_RATE)
+    ov = overlay(tmp_path, BAD_INPUT_RATE, start_after_subscribers=1)  # the isolated plant's only peer is the injector
     spec = tmp_path / "spec.json"
     spec.write_text(json.dumps({"rate": BAD_INPUT_RATE, "namespaces": NS}))
     out = tmp_path / "bad.json"
     with Processes(logdir=tmp_path) as procs:
+        # the isolated reference generator runs on its timer (realtime_trigger: timer): the injector feeds it one clean
+        # state (its t = 0), and its stamp checks are those of the timer path; sample-driven nodes are tested live below
+        ref_ov = overlay(tmp_path, BAD_INPUT_RATE, name="ref_overlay.yaml", realtime_trigger="timer")
         for role, node in ROLES.items():
-            procs.start(role, node_cmd(node, "--params-file", str(ARM), "--params-file", str(ov), namespace=NS[role]))
+            extra = ["--params-file", str(ref_ov)] if role == "reference" else []
+            procs.start(role, node_cmd(node, "--params-file", str(ARM), "--params-file", str(ov), *extra, namespace=NS[role]))
         inj = procs.start("injector", injector("bad-input", str(out), str(spec)))
         assert wait_for(lambda: inj.poll() is not None, 120), procs.log("injector")
         assert inj.returncode == 0, procs.log("injector")
@@ -400,7 +404,7 @@ def test_launcher_respawns_dead_nodes_and_leaves_no_orphan(tmp_path):
             time.sleep(1.0)
             t_kill = time.time()
             os.kill(node_children(p.pid)[victim], signal.SIGKILL)
-            assert wait_for(lambda v=victim: v in node_children(p.pid) and node_children(p.pid)[v] not in seen, 30), procs.log("launch")
+            assert wait_for(lambda v=victim: node_children(p.pid).get(v) not in (None, *seen), 30), procs.log("launch")  # one snapshot
             seen |= set(node_children(p.pid).values())
             # the loop resumes: new commands, answering new states, after the restart
             assert wait_for(lambda t=t_kill: "monitor sees every topic" in procs.log("monitor") and
@@ -504,7 +508,7 @@ def test_parameter_abuse_is_answered_with_reasons_and_a_storm_keeps_the_loop(tmp
     # names a node does not declare are refused by rclpy before any callback of ours runs: its reason is terse
     # ("Invalid access to undeclared parameter(s)"), but it is a reason, and the value does not exist to change
     assert "undeclared" in reasons[("no_such_parameter", "1.0")] and "undeclared" in reasons[("observer_gain", "[300.0]")]
-    applied = [m for _, _, _, m in log_lines(ctrl_log) if m.startswith("parameter ") and "applied at this step" in m]
+    applied = [m for _, _, _, m in log_lines(ctrl_log) if m.startswith("parameter ") and " applied " in m]
     assert all("gamma" in m for m in applied), applied  # only the storm's accepted gamma values ever reached the loop
     # the storm: every set answered; the final value is the last accepted one; the loop kept its rate
     sa, sb = read_json(tmp_path / "a.json"), read_json(tmp_path / "b.json")
@@ -517,7 +521,7 @@ def test_parameter_abuse_is_answered_with_reasons_and_a_storm_keeps_the_loop(tmp
     assert sa["answers"][-1]["ok"] is False  # the last set sent was refused: the last accepted one must stay
     got = json.loads((tmp_path / "final.json").read_text())
     gamma = [m for m in applied if m.startswith("parameter gamma")][-1]
-    assert gamma.endswith(f"-> {last_ok['value']} (applied at this step)"), (gamma, last_ok)
+    assert f"-> {last_ok['value']} (" in gamma, (gamma, last_ok)  # the log ends with the value in use (held lines: 1/s)
     assert got["results"][0]["before"] == last_ok["value"] and got["results"][0]["ok"] is False
     cmd = np.array([rt for rt, _, _ in data["outputs"]["/dobc/command"]]) * 1e-9
     base = np.sum((cmd > t_base) & (cmd < t_storm)) / (t_storm - t_base)

@@ -76,40 +76,59 @@ def _sampled_with_gain_change(values, steps, k_change, new):
     return np.array(vs)
 
 
-def _set_params(domain_id: int, node: str, assignments: dict) -> list:
-    code = (
-        "import sys, rclpy, yaml\n"
+class ParamSetter:
+    """A parameter client in its own process, started (and its services found) before the run, so that a set
+    lands within milliseconds of the request, however fast the lockstep loop runs."""
+
+    CODE = (
+        "import json, sys, rclpy\n"
         "from rclpy.parameter import Parameter\n"
         "from rclpy.parameter_client import AsyncParameterClient\n"
-        f"rclpy.init(domain_id={domain_id})\n"
+        "rclpy.init()\n"
         "n = rclpy.create_node('setter')\n"
-        f"c = AsyncParameterClient(n, {node!r})\n"
-        "assert c.wait_for_services(10.0)\n"
-        f"f = c.set_parameters([Parameter(k, value=v) for k, v in {assignments!r}.items()])\n"
-        "rclpy.spin_until_future_complete(n, f, timeout_sec=10.0)\n"
-        "print(yaml.safe_dump([[r.successful, r.reason] for r in f.result().results]))\n"
+        "c = AsyncParameterClient(n, sys.argv[1])\n"
+        "assert c.wait_for_services(30.0)\n"
+        "print('ready', flush=True)\n"
+        "for line in sys.stdin:\n"
+        "    f = c.set_parameters([Parameter(k, value=v) for k, v in json.loads(line).items()])\n"
+        "    rclpy.spin_until_future_complete(n, f, timeout_sec=10.0)\n"
+        "    print(json.dumps([[r.successful, r.reason] for r in f.result().results]), flush=True)\n"
     )
-    from ros_helpers import ros_env
 
-    p = subprocess.run([sys.executable, "-c", code], env=ros_env(domain_id), capture_output=True, text=True, timeout=60)
-    assert p.returncode == 0, p.stderr
-    import yaml
+    def __init__(self, domain_id: int, node: str) -> None:
+        from ros_helpers import ros_env
 
-    return yaml.safe_load(p.stdout)
+        self.p = subprocess.Popen([sys.executable, "-c", self.CODE, node], env=ros_env(domain_id), stdin=subprocess.PIPE,
+                                  stdout=subprocess.PIPE, text=True)
+        assert self.p.stdout is not None and self.p.stdout.readline().strip() == "ready"
+
+    def set(self, assignments: dict) -> list:
+        import json
+
+        assert self.p.stdin is not None and self.p.stdout is not None
+        self.p.stdin.write(json.dumps(assignments) + "\n")
+        self.p.stdin.flush()
+        return json.loads(self.p.stdout.readline())
+
+    def close(self) -> None:
+        self.p.kill()
+        self.p.wait(10)
 
 
 def test_parameter_set_during_run_applies_from_next_step_and_refusals_give_reasons(tmp_path):
     results = {}
 
     def during(procs):
-        plant_log = tmp_path / "plant_simulator.log"
-        assert wait_for(lambda: "starting the lockstep run" in plant_log.read_text(), 60)
-        time.sleep(0.3)
-        node = "/dobc/adaptive_fuzzy_controller"
-        results["good"] = _set_params(procs.domain_id, node, {"gamma": 60})  # an integer literal for a double
-        results["bad"] = _set_params(procs.domain_id, node, {"gamma": 0.1})
-        results["hurwitz"] = _set_params(procs.domain_id, node, {"k": [-2.0]})
-        results["readonly"] = _set_params(procs.domain_id, node, {"fuzzy_rules": "grid"})
+        setter = ParamSetter(procs.domain_id, "/dobc/adaptive_fuzzy_controller")
+        try:
+            assert wait_for(lambda: "starting the lockstep run" in (tmp_path / "plant_simulator.log").read_text(), 60)
+            time.sleep(0.05)
+            results["good"] = setter.set({"gamma": 60})  # an integer literal for a double
+            results["bad"] = setter.set({"gamma": 0.1})
+            results["hurwitz"] = setter.set({"k": [-2.0]})
+            results["readonly"] = setter.set({"fuzzy_rules": "grid"})
+        finally:
+            setter.close()
 
     cols, data, procs = run_lockstep(tmp_path, PAPER, 1.2, during=during)
     assert results["bad"] == [[False, "gamma must be > 0.5 (Theorem 2, eq. (39)), got 0.1"]]
@@ -131,9 +150,13 @@ def test_parameter_set_during_run_applies_from_next_step_and_refusals_give_reaso
 
 def test_plant_saturation_limits_change_during_run(tmp_path):
     def during(procs):
-        assert wait_for(lambda: "starting the lockstep run" in (tmp_path / "plant_simulator.log").read_text(), 60)
-        time.sleep(0.3)
-        r = _set_params(procs.domain_id, "/dobc/plant_simulator", {"saturation_lower": [-0.5, -0.5], "saturation_upper": [0.5, 0.5]})
+        setter = ParamSetter(procs.domain_id, "/dobc/plant_simulator")
+        try:
+            assert wait_for(lambda: "starting the lockstep run" in (tmp_path / "plant_simulator.log").read_text(), 60)
+            time.sleep(0.05)
+            r = setter.set({"saturation_lower": [-0.5, -0.5], "saturation_upper": [0.5, 0.5]})
+        finally:
+            setter.close()
         assert r == [[True, ""], [True, ""]]
 
     cols, data, _ = run_lockstep(tmp_path, PAPER, 1.2, during=during)
@@ -182,14 +205,16 @@ def test_colcon_build_layout_and_executables_start(tmp_path):
     assert h.returncode == 0 and "dobc-sim" in h.stdout
 
 
-REALTIME = ROOT / "config" / "paper_sec5_working_realtime.yaml"  # 200 Hz, K = 20: see the head of that file
+REALTIME = ROOT / "config" / "paper_sec5_working_realtime.yaml"  # the default scenario at 200 Hz: see the head of that file
 
 
-@pytest.mark.load_sensitive  # open: diverged in 1 of the last 3 CI-like runs even with >= 90 % of ticks kept (issue 3 note)
 def test_realtime_run_tracks_within_tolerance_of_sampled_simulation(tmp_path):
-    """Real time with the shipped real-time config: the loop completes, and its tracking error after the 2 s
-    transient has an RMS within 1.5x + 0.01 of the sampled simulation's and a max inside Fig. 3's 0.3 (timer
-    phases and input ages of 1-2 periods make the two differ; they must not differ in kind)."""
+    """Real time with the shipped real-time config (sample-driven nodes, the default): the loop completes, and its
+    tracking error after the 2 s transient has an RMS within 1.5x + 0.01 of the sampled simulation's and a max
+    inside 0.15 (half of Fig. 3's band). The two differ by the plant's late ticks (the input held over more than
+    one period) and commands later than a period; they must not differ in kind."""
+    import re
+
     from ros_helpers import fresh_domain_id, ros_env
 
     cfg = REALTIME
@@ -199,23 +224,22 @@ def test_realtime_run_tracks_within_tolerance_of_sampled_simulation(tmp_path):
     p = subprocess.run([sys.executable, "-m", "dobc_ros.launcher", "--config", str(cfg), "--mode", "realtime", "--duration",
                         str(duration), "--csv", str(out), "--log-dir", str(tmp_path / "logs")],
                        env=ros_env(fresh_domain_id()), capture_output=True, text=True, timeout=150)
-    import re
-
-    cols, rt = read_csv(out)
-    span = rt[-1, 0] - rt[0, 0] if len(rt) > 1 else 0.0  # wall time covered (real-time stamps are ROS time)
-    plant_log = (tmp_path / "logs" / "plant_simulator.log").read_text()
-    reached = re.search(r"(?:stop_time reached|diverged) at t=([0-9.eE+-]+)", plant_log)
-    kept = float(reached.group(1)) / span if reached and span > 0 else 0.0  # simulated time / wall time = ticks kept
-    if kept < 0.9:  # the claim is about a loop that keeps its rate; report a starved machine instead of hiding it
-        pytest.xfail(f"real-time loop starved: the plant kept {100 * kept:.0f} % of its {rate:g} Hz ticks over {span:.2f} s, "
-                     f"load average {os.getloadavg()[0]:.1f}")
     assert p.returncode == 0, p.stdout + p.stderr
+    cols, rt = read_csv(out)
+    span = rt[-1, 0] - rt[0, 0]  # wall time covered (real-time stamps are ROS time; the plant's time is locked to it)
+    plant_log = (tmp_path / "logs" / "plant_simulator.log").read_text()
+    reached = re.search(r"stop_time reached at t=([0-9.eE+-]+)", plant_log)
+    assert reached and abs(float(reached.group(1)) - duration) < 1e-6, plant_log[-2000:]
+    answered = len(rt) / (span * rate)  # samples with a state, a command and every output, per period
+    print(f"real time {rate:g} Hz: {100 * answered:.1f} % of the periods answered, load average {os.getloadavg()[0]:.1f}")
+    assert answered > 0.5, f"only {100 * answered:.0f} % of the periods have a command: the loop starved"
     sim = simulate(validate(load_params_file(cfg))[0], "sampled", duration)
     t_rt = rt[:, 0] - rt[0, 0]
     e_rt = rt[:, [cols.index("e_1"), cols.index("e_2")]][t_rt >= 2.0]
     e_sim = sim.column("e")[sim.data[:, 0] >= 2.0]
-    assert span > 0.95 * duration
+    assert span > 0.95 * duration, f"the recorded rows cover {span:.2f} s from t = {rt[0, 0]:.3f} of a {duration:g} s run"
     assert np.all(np.isfinite(rt))
     rms_rt, rms_sim = np.sqrt(np.mean(e_rt ** 2, axis=0)), np.sqrt(np.mean(e_sim ** 2, axis=0))
+    print(f"RMS e after 2 s: real time {rms_rt}, sampled simulation {rms_sim}; max |e| {np.abs(e_rt).max(axis=0)}")
     assert np.all(rms_rt <= 1.5 * rms_sim + 0.01), (rms_rt, rms_sim)
-    assert np.all(np.abs(e_rt).max(axis=0) <= 0.3)  # and single late ticks never leave Fig. 3's error band
+    assert np.all(np.abs(e_rt).max(axis=0) <= 0.15)

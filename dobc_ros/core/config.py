@@ -70,7 +70,8 @@ SCHEMA: dict[str, ParamSpec] = {s.name: s for s in [
     _spec("n", "integer", 2, "Plant order n (x_n = y^(n-1)).", ALL, True, low=1, high=10),
     _spec("m", "integer", 2, "Number of outputs / inputs m.", ALL, True, low=1, high=64),
     _spec("control_rate", "double", 1000.0, "Control loop rate; every node samples at it.", ALL, True, low=0.0, high=100000.0, strict_low=True, unit="Hz"),
-    _spec("time_mode", "string", "lockstep", "Node suite only. lockstep: the plant owns /clock and steps when the command for the current sample arrives (deterministic); realtime: every node runs on a wall-clock timer.", ALL, True, choices=("lockstep", "realtime")),
+    _spec("time_mode", "string", "lockstep", "Node suite only. lockstep: the plant owns /clock and steps when the command for the current sample arrives (deterministic); realtime: the plant runs on a wall-clock timer at control_rate and the others follow it (realtime_trigger).", ALL, True, choices=("lockstep", "realtime")),
+    _spec("realtime_trigger", "string", "sample", "Node suite, real time only. sample: the observer, reference generator and controller compute as soon as the inputs of a new state sample are in (the plant's timer is the loop's only clock; their own timers are watchdogs); timer: every node computes on its own wall-clock timer with the newest inputs (adds up to one period of input age per hop).", (OBSERVER, CONTROLLER, REFERENCE), True, choices=("sample", "timer")),
     _spec("stale_after_periods", "integer", 5, "Node suite, real time: an input older than this many control periods is stale and the node goes to its safe behaviour.", (PLANT, OBSERVER, CONTROLLER), low=1, high=100000),
     # plant simulator
     _spec("initial_state", "double_array", [0.0, 0.1, -0.1, 0.1], "x(0) = [x_1; ...; x_n], length n*m.", (PLANT,), True, unit="state units"),
@@ -82,7 +83,7 @@ SCHEMA: dict[str, ParamSpec] = {s.name: s for s in [
     _spec("disturbance_frequency_scale", "double", 1.0, "Time scale s of the external disturbance: the true plant sees d(x, s t), so every sinusoid of t in d has its frequency multiplied by s.", (PLANT,), True, low=0.0, strict_low=True, high=100.0),
     _spec("model_error", "double", 0.0, "Plant-specific relative parameter error of the true plant against the controller's model, for plants that use it (two_link_arm, two_link_arm_vertical: the true payload mass and inertia are (1 + model_error) x nominal); other plants refuse a non-zero value. See docs/PLANTS.md.", (PLANT,), True, low=-0.9, high=10.0),
     _spec("gain_determinant", "double", 1.0, "Plant-specific det G(x) level, part of the known model, so the observer and controller read it too; for plants that use it (near_singular_2dof: G = R(phi) diag(1, gain_determinant) R(phi)^T); other plants refuse a value other than 1. See docs/PLANTS.md.", (PLANT, OBSERVER, CONTROLLER), True, low=0.0, high=100.0),
-    _spec("start_after_subscribers", "integer", 3, "Node suite, lockstep: x_0 is published once this many subscribers match the state topic (the 3 nodes, +1 per recorder), and every other loop topic has the recorders too.", (PLANT,), True, low=0, high=100),
+    _spec("start_after_subscribers", "integer", 3, "Node suite: x_0 is published once this many subscribers match the state topic (the 3 nodes, +1 per recorder), and every other loop topic has the recorders too (then, in real time, after 1 s of settling).", (PLANT,), True, low=0, high=100),
     _spec("stop_time", "double", 0.0, "Node suite: the plant finishes (exit 0) after this much simulated time; 0 runs until stopped.", (PLANT,), True, low=0.0, unit="s"),
     _spec("divergence_bound", "double", 1000.0, "The run stops as diverged when any |x_i| exceeds this.", (PLANT,), low=0.0, strict_low=True, unit="state units"),
     # observer
@@ -272,7 +273,13 @@ def _require_len(values: Mapping[str, Any], name: str, length: int, what: str) -
         raise ConfigError(f"{name} must have length {what} = {length}, got {got}")
 
 
-def cross_check(values: Mapping[str, Any], names: Iterable[str]) -> list[str]:
+#: parameters the number of fuzzy rules depends on, and those the reference's sizes depend on
+_RULE_INPUTS = ("fuzzy_centres", "fuzzy_rules", "n", "m")
+_REFERENCE_INPUTS = ("reference_type", "reference_amplitudes", "reference_frequencies", "reference_phases", "reference_offsets",
+                     "step_start", "step_end", "m")
+
+
+def cross_check(values: Mapping[str, Any], names: Iterable[str], changed: Iterable[str] | None = None) -> list[str]:
     """Check the conditions linking parameters, for those of ``names`` present.
 
     Returns the list of warnings (conditions of the proofs that are advisable but
@@ -280,54 +287,63 @@ def cross_check(values: Mapping[str, Any], names: Iterable[str]) -> list[str]:
     sizes against n and m, ``K = K^T``, ``K - I > 0`` (Theorem 1),
     Hurwitz ``k`` (eq. 28), ``Lambda = Lambda^T > 0``, saturation band order,
     and that the control period is a whole number of RK4 steps.
+
+    With ``changed`` (a live parameter set: the names it changes), only the
+    conditions that involve one of those names are checked; the others held
+    when the current values were accepted and cannot have changed.
     """
     names = set(names)
+    touched = None if changed is None else set(changed)
+
+    def due(*inputs: str) -> bool:
+        return touched is None or not touched.isdisjoint(inputs)
+
     n, m = int(values["n"]), int(values["m"])
     warnings: list[str] = []
-    if "initial_state" in names:
+    if "initial_state" in names and due("initial_state", "n", "m"):
         _require_len(values, "initial_state", n * m, "n*m")
     for nm in ("saturation_lower", "saturation_upper", "initial_disturbance_estimate"):
-        if nm in names:
+        if nm in names and due(nm, "m"):
             _require_len(values, nm, m, "m")
-    if {"saturation_lower", "saturation_upper"} <= names:
+    if {"saturation_lower", "saturation_upper"} <= names and due("saturation_lower", "saturation_upper"):
         lo, hi = np.asarray(values["saturation_lower"]), np.asarray(values["saturation_upper"])
         if np.any(lo > hi):
             raise ConfigError(f"saturation_lower must be <= saturation_upper for every input, got {list(lo)} and {list(hi)}")
-    if "integration_step" in names:
+    if "integration_step" in names and due("integration_step", "control_rate"):
         ratio = 1.0 / (float(values["control_rate"]) * float(values["integration_step"]))
         if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
             raise ConfigError(f"the control period 1/control_rate must be a whole number (>= 1) of integration_step; got {ratio:.6g} steps")
-    if "observer_gain" in names:
+    if "observer_gain" in names and due("observer_gain", "m"):
         K = square_matrix("observer_gain", values["observer_gain"], m)
         lam = float(np.linalg.eigvalsh(K).min())
         if lam <= 1.0:
             raise ConfigError(f"observer_gain violates K - I > 0 (Theorem 1): smallest eigenvalue of K is {lam:.6g} <= 1")
         if lam <= 1.5:
             warnings.append(f"observer_gain: K - 1.5 I is not positive definite (smallest eigenvalue {lam:.6g}); the proof of Theorem 2, eq. (38), uses it")
-    if "k" in names:
+    if "k" in names and due("k", "n"):
         _require_len(values, "k", n - 1, "n-1")
         why = hurwitz_problem(np.asarray(values["k"]))
         if why:
             raise ConfigError(f"k violates the Hurwitz condition of eq. (28): {why}")
-    if "adaptation_gain" in names:
+    if "adaptation_gain" in names and due("adaptation_gain", *_RULE_INPUTS):
         r = n_rules(values)
         L = square_matrix("adaptation_gain", values["adaptation_gain"], r)
         lam = float(np.linalg.eigvalsh(L).min()) if r <= 512 else float(np.min(np.diag(L)))
         if lam <= 0.0:
             raise ConfigError(f"adaptation_gain violates Lambda > 0 (eq. 34/51): smallest eigenvalue {lam:.6g} <= 0")
-    if "fuzzy_widths" in names:
+    if "fuzzy_widths" in names and due("fuzzy_widths", "fuzzy_centres"):
         w = len(values["fuzzy_widths"])
         if w not in (1, len(values["fuzzy_centres"])):
             raise ConfigError(f"fuzzy_widths must have length 1 or len(fuzzy_centres) = {len(values['fuzzy_centres'])}, got {w}")
-    if "fuzzy_rules" in names and n_rules(values) > 100000:
+    if "fuzzy_rules" in names and due(*_RULE_INPUTS) and n_rules(values) > 100000:
         raise ConfigError(f"fuzzy_rules=grid gives {n_rules(values)} rules; more than 100000 is refused")
-    if "initial_weights" in names:
+    if "initial_weights" in names and due("initial_weights", *_RULE_INPUTS):
         r = n_rules(values)
         if len(values["initial_weights"]) not in (1, r * m):
             raise ConfigError(f"initial_weights must have length 1 or r*m = {r * m}, got {len(values['initial_weights'])}")
     if "scheme" in names and "observer_drive" in names:
         pass  # any combination is admissible; Section 4 with virtual_control drive equals eq. (16) since G v = u_r
-    if "reference_amplitudes" in names and values["reference_type"] == "sines":
+    if "reference_amplitudes" in names and values["reference_type"] == "sines" and due(*_REFERENCE_INPUTS):
         q = len(values["reference_amplitudes"])
         if q % m:
             raise ConfigError(f"reference_amplitudes must have length m*q (a multiple of m={m}), got {q}")
@@ -335,7 +351,7 @@ def cross_check(values: Mapping[str, Any], names: Iterable[str]) -> list[str]:
             if len(values[nm]) != q:
                 raise ConfigError(f"{nm} must have the length of reference_amplitudes ({q}), got {len(values[nm])}")
         _require_len(values, "reference_offsets", m, "m")
-    if "step_start" in names and values["reference_type"] == "smooth_step":
+    if "step_start" in names and values["reference_type"] == "smooth_step" and due(*_REFERENCE_INPUTS):
         _require_len(values, "step_start", m, "m")
         _require_len(values, "step_end", m, "m")
     return warnings

@@ -9,10 +9,14 @@ The law and the weight update are
 ``dobc-sim --mode sampled`` runs.
 
 Lockstep: computes sample k once x_k, y_d(t_k) and Dhat_k (all stamped t_k)
-are in. Real time: a steady-clock timer uses the newest inputs. Safe
-behaviour: with no new state for ``stale_after_periods`` it stops commanding
-(the plant then applies zero input); with a stale or missing Dhat it uses
-Dhat = 0 and reports it; with a stale reference it holds the newest one.
+are in. Real time, ``realtime_trigger: sample`` (default): the same, on the
+arrival of the last of the three, so the command answers the state within the
+hops' latency; a steady-clock watchdog at the control rate computes a sample
+whose reference or estimate is more than half a period late with the newest
+ones. ``realtime_trigger: timer``: a steady-clock timer uses the newest inputs.
+Safe behaviour: with no new state for ``stale_after_periods`` it stops
+commanding (the plant then applies zero input); with a stale or missing Dhat it
+uses Dhat = 0 and reports it; with a stale reference it holds the newest one.
 """
 
 from __future__ import annotations
@@ -117,6 +121,8 @@ class AdaptiveFuzzyControllerNode(DobcNode):
             prev = self.latest.get(topic)
             if self.realtime_stamp_ok(topic, s, prev[0] if prev else None, self.T_ns):
                 self.latest[topic] = (s, vals, time.monotonic())
+                if self.event_driven:
+                    self.realtime_step(time.monotonic(), force=False)
             return
         kind = self.lockstep_stamp(topic, s, self.last_stamp if self.last_stamp >= 0 else None, self.T_ns)
         if kind == "repeat":
@@ -146,33 +152,49 @@ class AdaptiveFuzzyControllerNode(DobcNode):
 
     # ------------------------------------------------------------ real time
     def realtime_tick(self) -> None:
-        self.timing.tick()
+        """The steady-clock timer: the loop itself (``timer``) or its watchdog (``sample``)."""
         now = time.monotonic()
-        limit = int(self.values["stale_after_periods"]) * self.T
-        st, ref, dh = (self.latest.get(t) for t in (TOPIC_STATE, TOPIC_REFERENCE, TOPIC_DISTURBANCE))
-        for name, item in (("state", st), ("reference", ref), ("dhat", dh)):
+        if not self.event_driven:
+            self.timing.tick()
+        for name, topic in (("state", TOPIC_STATE), ("reference", TOPIC_REFERENCE), ("dhat", TOPIC_DISTURBANCE)):
+            item = self.latest.get(topic)
             if item is not None:
                 self.timing.ages[name] = now - item[2]
-        if st is None or ref is None:
-            return
-        if now - st[2] > limit:
+        st = self.latest.get(TOPIC_STATE)
+        if st is not None and now - st[2] > int(self.values["stale_after_periods"]) * self.T:
             self.set_status(DiagnosticStatus.ERROR, f"no state for more than {self.values['stale_after_periods']} periods: not commanding")
             return
-        if st[0] <= self.last_stamp:
-            return  # no new sample this tick
+        # sample mode: a state sample whose reference or estimate is over half a period late goes ahead without them
+        self.realtime_step(now, force=not self.event_driven or (st is not None and now - st[2] > 0.5 * self.T))
+
+    def realtime_step(self, now: float, force: bool) -> None:
+        """Compute the newest state sample if it is new and its inputs are in (or ``force``: with the newest ones).
+
+        Without ``force`` it waits for the reference and the estimate stamped like the state, unless those
+        inputs are stale (then it goes ahead at once: a dead observer costs no extra latency).
+        """
+        st, ref, dh = (self.latest.get(t) for t in (TOPIC_STATE, TOPIC_REFERENCE, TOPIC_DISTURBANCE))
+        if st is None or ref is None or st[0] <= self.last_stamp:
+            return  # nothing new (or no reference yet)
+        limit = int(self.values["stale_after_periods"]) * self.T
+        ref_stale = now - ref[2] > limit
+        dh_fresh = dh is not None and now - dh[2] <= limit
+        if not force and ((ref[0] < st[0] and not ref_stale) or
+                          (self.needs_observer and dh_fresh and dh is not None and dh[0] < st[0])):
+            return  # wait for this sample's reference / estimate
         problems = []
         dhat = np.zeros(self.m)
         if self.needs_observer:
-            if dh is None or now - dh[2] > limit:
+            if dh is None or not dh_fresh:
                 problems.append("disturbance estimate stale or missing: using Dhat = 0")
             else:
                 dhat = dh[1]
-        if now - ref[2] > limit:
+        if ref_stale:
             problems.append("reference stale: holding the newest")
         self.set_status(DiagnosticStatus.WARN if problems else DiagnosticStatus.OK, "; ".join(problems) or "ok")
+        if self.event_driven:
+            self.timing.tick()
         self.compute(st[0], st[1], ref[1], dhat)
-        if self.timing.ticks % 100 == 0:
-            self.diag_values.update(self.timing.summary())
 
 
 def main(args: list[str] | None = None) -> int:

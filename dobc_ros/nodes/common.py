@@ -129,6 +129,46 @@ class RateLimitedLogger:
             self.suppressed[cause] = self.suppressed.get(cause, 0) + 1
 
 
+class ChangeLog:
+    """The log of applied parameter changes: at most one line per parameter per second.
+
+    rclpy's logger costs ~0.9 ms a line here (it inspects the caller's frame), so a
+    storm of sets, one line each, would take the loop's time. The first change of a
+    parameter is logged at once; later ones within the second are held and
+    summarised by :meth:`flush` (called with /diagnostics, 1 Hz, and at shutdown)
+    with the newest value, so the log always ends with the value in use.
+    """
+
+    def __init__(self, logger: Any, interval: float = 1.0) -> None:
+        self._logger = logger
+        self._interval = interval
+        self._last: dict[str, float] = {}
+        self._held: dict[str, list[Any]] = {}  # name -> [old value before the held changes, newest value, count]
+        self.applied = 0
+
+    def note(self, name: str, old: Any, new: Any) -> None:
+        """Log (or hold) one applied change."""
+        self.applied += 1
+        held = self._held.get(name)
+        if held is not None:
+            held[1], held[2] = new, held[2] + 1
+        elif time.monotonic() - self._last.get(name, -1e9) >= self._interval:
+            self._logger.info(f"parameter {name}: {old} -> {new} (applied at this step)")
+            self._last[name] = time.monotonic()
+        else:
+            self._held[name] = [old, new, 1]
+
+    def flush(self, force: bool = False) -> None:
+        """Log the held changes whose parameter was last logged a second ago or more (all with ``force``)."""
+        now = time.monotonic()
+        for name, (old, new, count) in list(self._held.items()):
+            if force or now - self._last.get(name, -1e9) >= self._interval:
+                self._logger.info(f"parameter {name}: {old} -> {new} ({count} changes applied since the previous line; "
+                                  f"the newest shown)")
+                self._last[name] = now
+                del self._held[name]
+
+
 class _Ages(dict):
     """Input ages by name (set by the nodes each tick), keeping the largest one seen of each in :attr:`largest`
     and, in :attr:`stale_since`, the wall time [s] of the tick that first saw an input older than :attr:`limit`
@@ -151,7 +191,12 @@ class _Ages(dict):
 
 
 class LoopTiming:
-    """Period jitter, deadline misses and input age (current and largest) of a timer-driven loop (steady clock)."""
+    """Period jitter, deadline misses and input age (current and largest) of a loop (steady clock).
+
+    :meth:`tick` is called once per period: by a timer-driven loop at each tick, by a sample-driven one
+    (``realtime_trigger: sample``) at each sample it computes, so there jitter and misses are those of
+    the samples' arrival.
+    """
 
     def __init__(self, period: float, window: int = 5000) -> None:
         self.period = period
@@ -202,6 +247,7 @@ class DobcNode(Node):
         self.diag_level = DiagnosticStatus.OK
         self.diag_message = "ok"
         self.ratelog = RateLimitedLogger(self.get_logger())
+        self.change_log = ChangeLog(self.get_logger())
         self._declaring = True
         self.values: dict[str, Any] = defaults()
         self.add_pre_set_parameters_callback(self._coerce_numbers)
@@ -213,6 +259,8 @@ class DobcNode(Node):
         self.T = period(self.values)
         self.T_ns = int(round(1e9 * self.T))
         self.lockstep = self.values["time_mode"] == "lockstep"
+        #: real time with ``realtime_trigger: sample``: compute on the arrival of a state sample's inputs
+        self.event_driven = not self.lockstep and "realtime_trigger" in self._specs and self.values["realtime_trigger"] == "sample"
         try:
             for w in cross_check(self.values, self._specs):
                 self.get_logger().warning(w)
@@ -296,7 +344,7 @@ class DobcNode(Node):
                 return SetParametersResult(successful=True)
             with self._lock:
                 proposed = dict(self.values) | self._pending | changes
-                warnings = cross_check(proposed, self._specs)
+                warnings = cross_check(proposed, self._specs, changes)  # only the conditions the change touches
                 self._pending.update(changes)
             for w in warnings:
                 self.get_logger().warning(w)
@@ -314,7 +362,7 @@ class DobcNode(Node):
             old = {k: self.values[k] for k in changes}
             self.values.update(changes)
         for k, v in changes.items():
-            self.get_logger().info(f"parameter {k}: {old[k]} -> {v} (applied at this step)")
+            self.change_log.note(k, old[k], v)
         return changes
 
     # ---------------------------------------------------------------- input checks & diagnostics
@@ -388,7 +436,14 @@ class DobcNode(Node):
             self.diag_values["status_changes"] = str(int(self.diag_values.get("status_changes", "0")) + 1)
         self.diag_level, self.diag_message = level, message
 
-    def publish_diagnostics(self) -> None:
+    def publish_diagnostics(self, final: bool = False) -> None:
+        """Publish /diagnostics (1 Hz, and once at shutdown with ``final``) and log held parameter changes."""
+        self.change_log.flush(force=final)
+        timing = getattr(self, "_timing", None)
+        if timing is not None and not self.lockstep:
+            self.diag_values.update(timing.summary())  # ticks, misses, jitter, input ages as of now
+        if self.change_log.applied:
+            self.diag_values["parameter_changes_applied"] = str(self.change_log.applied)
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
         st = DiagnosticStatus(level=self.diag_level, name=self.get_fully_qualified_name(), message=self.diag_message,
@@ -409,14 +464,21 @@ SPIN_SLICE = 0.5
 
 
 def make_executor() -> Any:
-    """The executor: SingleThreadedExecutor, or rclpy's EventsExecutor with ``DOBC_EXECUTOR=events``."""
+    """The executor: rclpy's EventsExecutor (default), or the SingleThreadedExecutor with ``DOBC_EXECUTOR=single``.
+
+    The EventsExecutor was chosen from the measurements in docs/PERFORMANCE.md ("Executors"): about 2x the
+    lockstep throughput, and in real time the only one that holds 1 kHz here. Any other value is an error.
+    """
     import os
 
-    if os.environ.get("DOBC_EXECUTOR", "single") == "events":
+    choice = os.environ.get("DOBC_EXECUTOR", "events")
+    if choice == "events":
         from rclpy.experimental import EventsExecutor
 
         return EventsExecutor()
-    return rclpy.executors.SingleThreadedExecutor()
+    if choice == "single":
+        return rclpy.executors.SingleThreadedExecutor()
+    raise ConfigError(f"DOBC_EXECUTOR must be 'events' or 'single', got {choice!r}")
 
 
 def spin_until(executor: Any, future: Future) -> None:
@@ -460,7 +522,7 @@ def run_node(factory: Callable[[], DobcNode], args: list[str] | None = None) -> 
     finally:
         if node is not None:
             try:
-                node.publish_diagnostics()
+                node.publish_diagnostics(final=True)
             except Exception:  # noqa: BLE001 - the context may already be invalid at shutdown
                 pass
             node.destroy_node()

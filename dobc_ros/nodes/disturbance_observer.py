@@ -7,9 +7,11 @@ The update is :meth:`dobc_ros.core.observer.DisturbanceObserver.update`, the
 same code ``dobc-sim --mode sampled`` runs.
 
 Lockstep: on state x_k, once the drive of sample k-1 has arrived, update and
-publish Dhat_k. Real time: a steady-clock timer uses the newest state and
-drive; with no new state for ``stale_after_periods`` it stops publishing and
-reports it (the controller then falls back to Dhat = 0).
+publish Dhat_k. Real time, ``realtime_trigger: sample`` (default): on the
+arrival of x_k, with the newest fresh drive; ``timer``: a steady-clock timer
+uses the newest state and drive. In both, with no new state for
+``stale_after_periods`` it stops publishing and reports it (the controller then
+falls back to Dhat = 0), and without a fresh drive it holds the estimate.
 """
 
 from __future__ import annotations
@@ -82,6 +84,8 @@ class DisturbanceObserverNode(DobcNode):
         if not self.lockstep:
             if self.realtime_stamp_ok(TOPIC_STATE, s, self.latest_state[0] if self.latest_state else None, self.T_ns):
                 self.latest_state = (s, x, time.monotonic())
+                if self.event_driven:
+                    self.realtime_step(self.latest_state[2])
             return
         last = self.pending[0] if self.pending is not None else (self.prev[0] if self.prev is not None else None)
         kind = self.lockstep_stamp(TOPIC_STATE, s, last, self.T_ns)
@@ -134,27 +138,34 @@ class DisturbanceObserverNode(DobcNode):
 
     # ------------------------------------------------------------ real time
     def realtime_tick(self) -> None:
-        self.timing.tick()
+        """The steady-clock timer: the loop itself (``timer``) or its watchdog (``sample``)."""
         now = time.monotonic()
-        limit = int(self.values["stale_after_periods"]) * self.T
         st = self.latest_state
+        if not self.event_driven:
+            self.timing.tick()
         if st is None:
             return
         self.timing.ages["state"] = now - st[2]
-        if now - st[2] > limit:
+        if now - st[2] > int(self.values["stale_after_periods"]) * self.T:
             self.set_status(DiagnosticStatus.WARN, f"no state for more than {self.values['stale_after_periods']} periods: estimate held, not published")
             return
-        if self.prev is not None and st[0] == self.prev[0]:
-            return  # no new sample this tick
+        if not self.event_driven:
+            self.realtime_step(now)
+
+    def realtime_step(self, now: float) -> None:
+        """Process the newest state sample, if new, with the newest drive unless that is stale."""
+        st = self.latest_state
+        if st is None or (self.prev is not None and st[0] == self.prev[0]):
+            return  # no new sample
         drv = self.latest_drive
-        drive = drv[1] if drv is not None and now - drv[2] <= limit else None
+        drive = drv[1] if drv is not None and now - drv[2] <= int(self.values["stale_after_periods"]) * self.T else None
         if drive is None and self.prev is not None:
             self.set_status(DiagnosticStatus.WARN, f"no fresh {self.drive_topic} input: estimate held")
         else:
             self.set_status(DiagnosticStatus.OK, "ok")
+        if self.event_driven:
+            self.timing.tick()
         self.process(st[0], st[1], drive)
-        if self.timing.ticks % 100 == 0:
-            self.diag_values.update(self.timing.summary())
 
 
 def main(args: list[str] | None = None) -> int:

@@ -10,6 +10,11 @@ if none arrives within 0.25 s it re-sends the current state (receivers ignore
 duplicates), so a message lost to a discovery race cannot stall the loop.
 Real time: a steady-clock timer at ``control_rate`` applies the newest command,
 or zero input once the newest command is older than ``stale_after_periods``.
+The plant's time is locked to the wall clock: sample k is stamped t0 + k T (never
+ahead of the wall clock), and
+a tick that comes late advances every period that has passed with the input
+held (what a physical plant behind a zero-order hold does when its controller
+is late), so stamps, the plant's t and y_d(t) stay consistent.
 
 Exit codes: 0 finished (``stop_time``) or stopped, 1 bad parameters, 3 diverged.
 """
@@ -33,6 +38,7 @@ from dobc_ros.nodes.common import CLOCK_QOS, LOOP_QOS, LOOP_TOPICS, TOPIC_APPLIE
 from msg_tools.convert import MessageError, from_msg, ns_to_stamp, state_labels, to_msg, vector_labels
 
 RESEND_AFTER = 0.25  # s of wall time without the current command before the state is re-sent (lockstep)
+MAX_CATCH_UP = 1000  # periods one late real-time tick may advance at most (beyond that the plant's time falls behind)
 START_SETTLE = 1.0   # s to wait after the subscribers are matched, before x_0: graph discovery precedes endpoint matching
 
 
@@ -66,7 +72,8 @@ class PlantSimulator(DobcNode):
             self.create_timer(0.02, self.lockstep_watch, clock=self._wall)
         else:
             self.latest_cmd: tuple[int, np.ndarray, float] | None = None
-            self.stamp_k = self.get_clock().now().nanoseconds
+            self.t0_ns = self.get_clock().now().nanoseconds
+            self._t0_wall = time.monotonic()
             self.started = False  # real time too starts once its peers are matched, so t = 0 is not spent open loop
             self._ready_since = None
             self.create_timer(self.T, self.realtime_tick, clock=self._wall)
@@ -74,7 +81,7 @@ class PlantSimulator(DobcNode):
     # ------------------------------------------------------------ shared
     def stamp(self) -> int:
         """Stamp of the current sample: simulation time (lockstep) or the ROS time it was taken (real time)."""
-        return self.k * self.T_ns if self.lockstep else self.stamp_k
+        return self.k * self.T_ns if self.lockstep else self.t0_ns + self.k * self.T_ns
 
     def publish_state(self) -> None:
         """Publish the current sample: ``state`` first (the loop's critical path), then ``/clock`` (lockstep)."""
@@ -100,8 +107,9 @@ class PlantSimulator(DobcNode):
         if "divergence_bound" in changes:
             self.stepper.bound = float(self.values["divergence_bound"])
 
-    def step(self, v: np.ndarray) -> None:
-        """Apply ``v`` for one period from the current sample: publish x_{k+1}, then u_k.
+    def step(self, v: np.ndarray, periods: int = 1) -> None:
+        """Apply ``v`` for ``periods`` periods (1 but for a late real-time tick) from the current sample:
+        publish x_{k+periods}, then u_k.
 
         ``applied_input`` (u_k) goes out after the new state, which is what the
         other nodes wait for; at the last sample or on divergence it goes out alone.
@@ -115,21 +123,20 @@ class PlantSimulator(DobcNode):
             self.exit_code = 0
             self.finish(0)
             return
-        t = self.k * self.T
-        x_next = self.stepper.advance(t, self.x, u)
-        try:
-            self.stepper.check(t + self.T, x_next, self.state_labels)
-        except DivergenceError as exc:
-            self.pub_applied.publish(applied)
-            self.get_logger().error(str(exc))
-            self.set_status(DiagnosticStatus.ERROR, str(exc))
-            self.exit_code = 3
-            self.finish(3)
-            return
-        self.x = x_next
-        self.k += 1
-        if not self.lockstep:
-            self.stamp_k = self.get_clock().now().nanoseconds
+        for _ in range(periods if self.stop_k is None else min(periods, self.stop_k - self.k)):
+            t = self.k * self.T
+            x_next = self.stepper.advance(t, self.x, u)
+            try:
+                self.stepper.check(t + self.T, x_next, self.state_labels)
+            except DivergenceError as exc:
+                self.pub_applied.publish(applied)
+                self.get_logger().error(str(exc))
+                self.set_status(DiagnosticStatus.ERROR, str(exc))
+                self.exit_code = 3
+                self.finish(3)
+                return
+            self.x = x_next
+            self.k += 1
         self.publish_state()
         self.pub_applied.publish(applied)
 
@@ -194,7 +201,7 @@ class PlantSimulator(DobcNode):
                 return
             self.started = True
             self.get_logger().info("peers matched: starting the real-time run")
-            self.stamp_k = self.get_clock().now().nanoseconds
+            self.t0_ns, self._t0_wall = self.get_clock().now().nanoseconds, time.monotonic()
             self.publish_state()
             return
         self.timing.tick()
@@ -209,14 +216,17 @@ class PlantSimulator(DobcNode):
         else:
             v = cmd[1]
             self.set_status(DiagnosticStatus.OK, "ok")
-        self.step(v)
-        if self.timing.ticks % 100 == 0:
-            self.diag_values.update(self.timing.summary())
-            if self.latency:
-                lat = np.asarray(self.latency)
-                self.diag_values.update(latency_p50_ms=f"{1e3 * np.percentile(lat, 50):.3f}",
-                                        latency_p99_ms=f"{1e3 * np.percentile(lat, 99):.3f}",
-                                        latency_max_ms=f"{1e3 * lat.max():.3f}")
+        due = int((time.monotonic() - self._t0_wall) / self.T)  # whole periods since t0 by the wall clock: stamps never lead it
+        self.step(v, min(max(1, due - self.k), MAX_CATCH_UP))
+
+    def publish_diagnostics(self, final: bool = False) -> None:
+        """/diagnostics with the sense-to-actuate latency (state stamp -> command received) of real time."""
+        if self.latency:
+            lat = np.asarray(self.latency)
+            self.diag_values.update(latency_p50_ms=f"{1e3 * np.percentile(lat, 50):.3f}",
+                                    latency_p99_ms=f"{1e3 * np.percentile(lat, 99):.3f}",
+                                    latency_max_ms=f"{1e3 * lat.max():.3f}")
+        super().publish_diagnostics(final)
 
 
 def main(args: list[str] | None = None) -> int:

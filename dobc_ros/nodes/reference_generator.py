@@ -4,8 +4,10 @@ Publishes ``reference`` with labels ``ydk_j`` (k-th derivative of output j),
 from :func:`dobc_ros.core.build.build_reference`.
 
 Lockstep: answers each ``state`` sample x_k with y_d(t_k), stamped t_k.
-Real time: a steady-clock timer publishes y_d(now - t0), stamped now, where
-t0 is the stamp of the first state received (the plant's t = 0).
+Real time, ``realtime_trigger: sample`` (default): answers each state sample
+stamped s with y_d(s - t0), stamped s; ``timer``: a steady-clock timer
+publishes y_d(now - t0), stamped now. t0 is the stamp of the first state
+received (the plant's t = 0).
 Reference parameters may change during a run; they apply from the next sample.
 """
 
@@ -34,7 +36,7 @@ class ReferenceGenerator(DobcNode):
         self.state_sub = self.create_subscription(JointState, TOPIC_STATE, self.on_state, LOOP_QOS)
         self.t0: int | None = None
         self.last: tuple[int, JointState] | None = None
-        if not self.lockstep:
+        if not self.lockstep and not self.event_driven:
             self.create_timer(self.T, self.realtime_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def publish_at(self, stamp_ns: int, t: float) -> None:
@@ -54,10 +56,15 @@ class ReferenceGenerator(DobcNode):
         except MessageError as exc:
             self.reject(TOPIC_STATE, str(exc))
             return
+        if self.event_driven:
+            if self.realtime_stamp_ok(TOPIC_STATE, s, self.last[0] if self.last else None, self.T_ns):
+                self.t0 = s if self.t0 is None else self.t0
+                self.publish_at(s, (s - self.t0) * 1e-9)
+            return
         if not self.lockstep:
             if self.t0 is None and self.realtime_stamp_ok(TOPIC_STATE, s, None, self.T_ns):
                 self.t0 = s
-                self.destroy_subscription(self.state_sub)  # real time needs only the plant's t = 0
+                self.destroy_subscription(self.state_sub)  # the timer needs only the plant's t = 0
             return
         kind = self.lockstep_stamp(TOPIC_STATE, s, self.last[0] if self.last else None, self.T_ns)
         if kind == "repeat" and self.last is not None:
