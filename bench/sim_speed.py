@@ -64,13 +64,14 @@ def tree_run(tree: Path, config: Path, duration: float, out: Path) -> tuple[floa
     return float(p.stdout.strip().splitlines()[-1]), np.load(out)
 
 
-def cli_run(config: Path, duration: float, out: Path) -> np.ndarray:
-    """``dobc-sim --mode sampled`` as a command; returns the CSV data."""
+def cli_run(config: Path, duration: float, out: Path) -> tuple[float, np.ndarray]:
+    """``dobc-sim --mode sampled`` as a command, timed (the process only); returns (seconds, CSV data)."""
     from dobc_ros.core.records import read_csv
 
+    t0 = time.perf_counter()
     subprocess.run([sys.executable, "-m", "dobc_ros.sim", "--config", str(config), "--mode", "sampled", "--duration",
                     str(duration), "-o", str(out), "-q"], check=True, cwd=ROOT)
-    return read_csv(out)[1]
+    return time.perf_counter() - t0, read_csv(out)[1]
 
 
 def error(data: np.ndarray, ref: np.ndarray) -> float:
@@ -122,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
 
     peers: dict[str, Callable[[], tuple[float, np.ndarray]]] = {
         "dobc-sim simulate()": lambda: timed(lambda: simulate(values, "sampled", D).data),
-        "dobc-sim CLI (whole process)": lambda: timed(lambda: cli_run(a.config, D, a.workdir / "cli.csv")),
+        "dobc-sim CLI (whole process)": lambda: cli_run(a.config, D, a.workdir / "cli.csv"),
     }
     if a.baseline_tree:
         peers["baseline tree simulate()"] = lambda: tree_run(a.baseline_tree, a.config, D, a.workdir / "base.npy")

@@ -38,8 +38,18 @@ def test_lockstep_throughput_smoke():
 
 @pytest.mark.timeout(300)
 def test_realtime_smoke():
-    out = _run("realtime.py", "--rates", "100", "--duration", "1", "--repeats", "1", "--domain-id", DOMAIN)
-    assert "| 100 | single |" in out and "| 100 | events |" in out
+    out = _run("realtime.py", "--rates", "100", "--duration", "1", "--repeats", "1", "--triggers", "sample", "timer", "--domain-id", DOMAIN)
+    assert all(f"| 100 | {ex}, {trig} |" in out for ex in ("single", "events") for trig in ("sample", "timer")), out
+
+
+def test_core_parts_smoke():
+    out = _run("core_parts.py", "--repeats", "1", "--scale", "0.01")
+    assert "| ctrl.law" in out and "| write_csv" in out
+
+
+def test_sim_profile_smoke():
+    out = _run("sim_profile.py", "--duration", "0.05")
+    assert "| control law" in out and "cumulative" in out
 
 
 def test_scaling_smoke():

@@ -530,9 +530,13 @@ def test_parameter_abuse_is_answered_with_reasons_and_a_storm_keeps_the_loop(tmp
     print(f"storm {rate:.0f} sets/s: loop {storm:.1f} Hz vs {base:.1f} Hz before")
     (tmp_path / "storm.json").write_text(json.dumps({"sets_per_s": rate, "base_hz": base, "storm_hz": storm}))
     assert rate >= 90
-    if storm < RATE_TOLERANCE * base:  # everything else above holds; this is the one open defect (docs/RELIABILITY.md)
-        pytest.xfail(f"open defect: a {rate:.0f} sets/s storm slows the controller to {storm / base:.0%} of its rate "
-                     f"({storm:.0f} of {base:.0f} Hz): every set runs the full cross_check and logs one line")
+    # the storm's own cost in the controller is ~0.1 ms a set (live cross_check of the touched conditions only, the
+    # applied-change log held to 1 line/s); what remains is the two client processes competing for the 2 cores.
+    # Measured 87 % at load ~3; the old defect (full cross_check + a 0.9 ms log line per set) gave 37-61 %.
+    assert storm >= 0.6 * base, f"a {rate:.0f} sets/s storm slowed the controller to {storm / base:.0%} of its rate"
+    if storm < RATE_TOLERANCE * base:
+        pytest.xfail(f"a {rate:.0f} sets/s storm slowed the controller to {storm / base:.0%} of its rate ({storm:.0f} of "
+                     f"{base:.0f} Hz) at load average {os.getloadavg()[0]:.1f}: above the 60 % floor, below the 80 % tolerance")
 
 
 # ====================================================================== data: the recorder under signals

@@ -21,6 +21,7 @@ dynamics are the adaptive scheme's: for ``n = 2``,
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,6 +38,9 @@ SCHEMES = ("section5", "section4", "computed_torque")
 
 #: condition number above which the Section 4 controller treats G(x) as singular
 SINGULAR_CONDITION = 1e12
+
+#: :func:`regularised_solve` uses the 2 x 2 closed form while ``(tr A)^2 < this * det A`` (cond(A) < ~1e4)
+CLOSED_FORM_CONDITION = 1e4
 
 
 def hurwitz_problem(k: Array) -> str | None:
@@ -60,6 +64,45 @@ def regularised_inverse(G: Array, delta: float) -> Array:
     """``G^T (G G^T + delta I)^-1``, eq. (41); shape (m, m), defined for any ``G`` when ``delta > 0``."""
     m = G.shape[0]
     return np.linalg.solve(G @ G.T + delta * np.eye(m), G).T
+
+
+def regularised_solve(G: Array, delta: float, ur: Array, delta_I: Array | None = None) -> Array:
+    """``v = G^T (G G^T + delta I)^-1 u_r``, eq. (41) applied to one vector; shape (m,).
+
+    Equals ``regularised_inverse(G, delta) @ ur`` up to rounding. For ``m = 2``
+    and a well-conditioned ``A = G G^T + delta I`` it uses the closed form on
+    Python floats (``A^-1 = [[a22, -a12], [-a12, a11]] / det A``), several times
+    cheaper than ``np.linalg.solve``. Like the pivoted LU it loses about
+    ``cond(A)`` ulps (here to the cancellation in ``det A``); it is used while
+    ``(tr A)^2 < 1e4 det A`` (``cond(A) < ~1e4``, error below ~1e-12 relative).
+    Beyond that, and for ``m != 2``, ``np.linalg.solve`` computes
+    ``regularised_inverse(G, delta) @ ur`` exactly as that function does.
+
+    Parameters
+    ----------
+    G : ndarray, shape (m, m)
+        Input gain, possibly singular.
+    delta : float
+        Regularisation, > 0.
+    ur : ndarray, shape (m,)
+        Virtual control, eq. (48).
+    delta_I : ndarray, shape (m, m), optional
+        ``delta * I``, when the caller keeps it (saves one allocation per call).
+    """
+    if G.shape == (2, 2):
+        (g11, g12), (g21, g22) = G.tolist()
+        a11 = g11 * g11 + g12 * g12 + delta
+        a12 = g11 * g21 + g12 * g22
+        a22 = g21 * g21 + g22 * g22 + delta
+        det = a11 * a22 - a12 * a12
+        tr = a11 + a22
+        if 0.0 < det < math.inf and tr * tr < CLOSED_FORM_CONDITION * det:
+            r1, r2 = ur.tolist()
+            y1 = (a22 * r1 - a12 * r2) / det
+            y2 = (a11 * r2 - a12 * r1) / det
+            return np.array([g11 * y1 + g21 * y2, g12 * y1 + g22 * y2])
+    dI = delta * np.eye(G.shape[0]) if delta_I is None else delta_I
+    return np.asarray(np.linalg.solve(G @ G.T + dI, G).T @ ur, dtype=float)
 
 
 @dataclass
@@ -98,13 +141,19 @@ def error_signals(x: Array, Yd: Array, k: Array, gamma: float, n: int, m: int) -
     gamma : float
         Gain of eq. (31), > 0.
     """
-    X = np.asarray(x, dtype=float).reshape(n, m)
-    E = Yd[:n] - X
-    es = E[n - 1].copy()
-    es_bar = np.zeros(m)
-    for i in range(n - 1):
-        es += k[i] * E[i]
-        es_bar += k[i] * E[i + 1]
+    E = Yd[:n] - np.asarray(x, dtype=float).reshape(n, m)
+    if n == 1:
+        es, es_bar = E[0].copy(), np.zeros(m)
+    elif n == 2:  # one product gives both k_0 e (for e_s) and k_0 e' (= ebar_s)
+        kE = float(k[0]) * E
+        es, es_bar = E[1] + kE[0], kE[1]
+    else:
+        kf = k.tolist() if isinstance(k, np.ndarray) else [float(ki) for ki in k]
+        es = E[n - 1] + kf[0] * E[0]
+        es_bar = kf[0] * E[1]
+        for i in range(1, n - 1):
+            es = es + kf[i] * E[i]
+            es_bar = es_bar + kf[i] * E[i + 1]
     tau = Yd[n] + gamma * es + es_bar
     return ErrorSignals(E=E, es=es, es_bar=es_bar, tau=tau)
 
@@ -193,9 +242,26 @@ class AdaptiveFuzzyController:
         return self.use_fuzzy and self.scheme != "computed_torque"
 
     def set_gains(self, gains: ControllerGains) -> None:
-        """Install new gains; they apply from the next call on. ``W`` is kept."""
+        """Install new gains; they apply from the next call on. ``W`` is kept.
+
+        What the laws need per step is derived here once: ``delta I`` for eq. (41),
+        and, when ``Lambda`` is diagonal (the paper's ``0.01 I`` and every scalar or
+        length-r ``adaptation_gain``), its negated diagonal as a column, so that
+        eq. (51) costs O(r m) element-wise products instead of a dense r x r product.
+        """
         self.gains = gains
-        self._zoh = LinearZOH(gains.beta * gains.Lambda, self.period)
+        Lam = np.asarray(gains.Lambda, dtype=float)
+        self._zoh = LinearZOH(gains.beta * Lam, self.period)
+        self._delta_I = float(gains.delta) * np.eye(self.m)
+        lam = np.diag(Lam)
+        diagonal = bool(np.count_nonzero(Lam - np.diag(lam)) == 0)
+        self._neg_lambda_col = -lam[:, None] if diagonal else None
+        # for the diagonal case, -Lambda and the ZOH's diag(Phi), diag(Gamma) tiled to W's (r, m) shape:
+        # same-shape products are cheaper than broadcast ones, and give the same values
+        self._w_factors: tuple[Array, Array, Array] | None = None
+        if diagonal and self._zoh.decay_col is not None and self._zoh.gain_col is not None:
+            self._w_factors = (np.repeat(-lam[:, None], self.m, axis=1), np.repeat(self._zoh.decay_col, self.m, axis=1),
+                               np.repeat(self._zoh.gain_col, self.m, axis=1))
 
     def law(self, x: Array, Yd: Array, dhat: Array, W: Array | None = None) -> ControlOutput:
         """Evaluate the control law at state ``x`` (eqs. 30-31 or 41, 48).
@@ -209,14 +275,14 @@ class AdaptiveFuzzyController:
         g = self.gains
         sig = error_signals(x, Yd, g.k, g.gamma, self.n, self.m)
         phi = self.fuzzy.basis(x)
-        ur = -self.plant.F(x) + sig.tau
+        ur = sig.tau - self.plant.F(x)  # = -F + tau, eq. (48), bit for bit
         if self.fuzzy_active:
             ur -= W.T @ phi
         if self.observer_active:
             ur -= dhat
         G = self.plant.G(x)
         if self.scheme != "section4":
-            v: Array = regularised_inverse(G, g.delta) @ ur
+            v: Array = regularised_solve(G, g.delta, ur, self._delta_I)
         else:
             cond = np.linalg.cond(G)
             if not np.isfinite(cond) or cond > SINGULAR_CONDITION:
@@ -230,11 +296,25 @@ class AdaptiveFuzzyController:
         if not self.fuzzy_active:
             return np.zeros_like(W)
         g = self.gains
-        return -g.Lambda @ (np.outer(out.phi, out.signals.es) + g.beta * W)
+        inner = out.phi[:, None] * out.signals.es + g.beta * W
+        if self._neg_lambda_col is not None:  # diagonal Lambda: element-wise, O(r m)
+            return np.asarray(self._neg_lambda_col * inner, dtype=float)
+        return np.asarray(-g.Lambda @ inner, dtype=float)
 
     def update_weights(self, out: ControlOutput) -> None:
-        """Advance ``W`` one period with ``phi`` and ``e_s`` held (exact ZOH of eq. 51)."""
+        """Advance ``W`` one period with ``phi`` and ``e_s`` held (exact ZOH of eq. 51).
+
+        ``W_{k+1} = e^{-beta Lambda T} W_k + (beta Lambda)^-1 (I - e^{-beta Lambda T}) c_k`` with
+        ``c_k = -Lambda phi_k e_s,k^T``; for a diagonal ``Lambda`` every factor is element-wise.
+        """
         if not self.fuzzy_active:
             return
-        c = -self.gains.Lambda @ np.outer(out.phi, out.signals.es)
+        outer = out.phi[:, None] * out.signals.es          # phi e_s^T, (r, m)
+        if self._w_factors is not None:  # diagonal Lambda: element-wise, the ZOH's call inlined
+            neg_lambda, decay, gain = self._w_factors
+            outer *= neg_lambda
+            outer *= gain
+            self.W = decay * self.W + outer
+            return
+        c = -self.gains.Lambda @ outer
         self.W = np.asarray(self._zoh(self.W, c), dtype=float)

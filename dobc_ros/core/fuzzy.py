@@ -21,6 +21,8 @@ Array = NDArray[np.float64]
 
 RULE_LAYOUTS = ("diagonal", "grid")
 
+_add, _min = np.add.reduce, np.minimum.reduce
+
 
 class FuzzySystem:
     """Normalised Gaussian fuzzy basis ``phi: R^l -> R^r``.
@@ -61,6 +63,8 @@ class FuzzySystem:
         self._c_col = c[:, None]
         self._a_set = 0.5 / w ** 2
         self._a_col = self._a_set[:, None]
+        # the same factors tiled to the (s, l) table: a same-shape product is cheaper than a broadcast one
+        self._a_table = np.repeat(self._a_col, self.n_inputs, axis=1)
 
     @property
     def n_rules(self) -> int:
@@ -96,13 +100,16 @@ class FuzzySystem:
             Non-negative, sums to 1.
         """
         d = np.asarray(z, dtype=float) - self._c_col          # (s, l)
-        logmu = self._a_col * (d * d)                          # minus the log-memberships
+        d *= d
+        logmu = np.multiply(self._a_table, d, out=d)           # minus the log-memberships
+        # the ufuncs' reduce directly: the ndarray.sum/min wrappers cost more than the arithmetic here
         if self.layout == "diagonal":
-            logact = logmu.sum(axis=1)
-            act = np.exp(logact.min() - logact)
-            return act / act.sum()
-        p = np.exp(logmu.min(axis=0) - logmu)                  # (s, l), column maxima 1
-        p /= p.sum(axis=0)
+            logact = _add(logmu, axis=1)
+            act = np.exp(min(logact.tolist()) - logact)        # the min is exact either way; Python's is cheaper
+            act /= _add(act)
+            return act
+        p = np.exp(_min(logmu, axis=0) - logmu)                # (s, l), column maxima 1
+        p /= _add(p, axis=0)
         phi = p[:, 0]
         for i in range(1, self.n_inputs):
             phi = np.multiply.outer(phi, p[:, i]).ravel()

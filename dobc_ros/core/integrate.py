@@ -10,27 +10,31 @@ stay stable at any sample period.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 Array = NDArray[np.float64]
-RHS = Callable[[float, Array], Array]
+RHS = Callable[..., Array]
 
 
-def rk4_step(f: RHS, t: float, x: Array, h: float) -> Array:
-    """Advance ``x' = f(t, x)`` by one classical RK4 step.
+def rk4_step(f: RHS, t: float, x: Array, h: float, *args: Any) -> Array:
+    """Advance ``x' = f(t, x, *args)`` by one classical RK4 step.
 
     Parameters
     ----------
     f : callable
-        Right-hand side ``f(t, x) -> dx/dt`` with the shape of ``x``.
+        Right-hand side ``f(t, x, *args) -> dx/dt`` with the shape of ``x``.
     t : float
         Current time [s].
     x : ndarray, shape (N,)
         Current state.
     h : float
         Step size [s], > 0.
+    *args
+        Held arguments passed on to ``f`` (e.g. the ZOH input ``u``), so that no
+        closure is needed per step.
 
     Returns
     -------
@@ -38,11 +42,55 @@ def rk4_step(f: RHS, t: float, x: Array, h: float) -> Array:
         State at ``t + h``. Local error is O(h^5).
     """
     half = 0.5 * h
-    k1 = f(t, x)
-    k2 = f(t + half, x + half * k1)
-    k3 = f(t + half, x + half * k2)
-    k4 = f(t + h, x + h * k3)
+    k1 = f(t, x, *args)
+    k2 = f(t + half, x + half * k1, *args)
+    k3 = f(t + half, x + half * k2, *args)
+    k4 = f(t + h, x + h * k3, *args)
     return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def rk4_step_floats(f: Callable[[float, list[float], list[float]], list[float]], t: float, x: list[float],
+                    u: list[float], h: float) -> list[float]:
+    """:func:`rk4_step` on Python lists of floats for ``x' = f(t, x, u)``, ``u`` held.
+
+    The same operations in the same order as :func:`rk4_step` (IEEE double either
+    way), without a numpy call per stage; for small states (the plants here have
+    4-6) this is several times cheaper.
+
+    Parameters
+    ----------
+    f : callable
+        ``f(t, x, u) -> list`` of ``len(x)`` floats.
+    t : float
+        Current time [s].
+    x : list of float, length N
+        Current state.
+    u : list of float
+        Held input.
+    h : float
+        Step size [s], > 0.
+
+    Returns
+    -------
+    list of float, length N
+        State at ``t + h``.
+    """
+    half = 0.5 * h
+    if len(x) == 4:  # n = 2, m = 2 (the paper's plant and most examples): unrolled, a third cheaper
+        x0, x1, x2, x3 = x
+        a0, a1, a2, a3 = f(t, x, u)
+        b0, b1, b2, b3 = f(t + half, [x0 + half * a0, x1 + half * a1, x2 + half * a2, x3 + half * a3], u)
+        c0, c1, c2, c3 = f(t + half, [x0 + half * b0, x1 + half * b1, x2 + half * b2, x3 + half * b3], u)
+        d0, d1, d2, d3 = f(t + h, [x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3], u)
+        h6 = h / 6.0
+        return [x0 + h6 * (a0 + 2.0 * b0 + 2.0 * c0 + d0), x1 + h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1),
+                x2 + h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2), x3 + h6 * (a3 + 2.0 * b3 + 2.0 * c3 + d3)]
+    k1 = f(t, x, u)
+    k2 = f(t + half, [a + half * b for a, b in zip(x, k1)], u)
+    k3 = f(t + half, [a + half * b for a, b in zip(x, k2)], u)
+    k4 = f(t + h, [a + h * b for a, b in zip(x, k3)], u)
+    h6 = h / 6.0
+    return [a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
 
 
 class LinearZOH:
@@ -81,6 +129,13 @@ class LinearZOH:
             self._Phi, self._Gamma = (Q * decay) @ Q.T, (Q * gain) @ Q.T
         self._decay, self._gain = decay, gain
         self._decay_col, self._gain_col = decay[:, None], gain[:, None]
+        #: for a diagonal ``A``: ``diag(Phi)`` and ``diag(Gamma)`` as columns, shape (N, 1), so that a caller
+        #: with a matrix state can compute ``x(T) = decay_col * x0 + gain_col * c`` inline (what ``__call__`` does)
+        self.decay_col: Array | None = self._decay_col if self.diagonal else None
+        self.gain_col: Array | None = self._gain_col if self.diagonal else None
+        #: for a diagonal ``A``: the diagonals of Phi and Gamma as Python floats (element-wise callers); else empty
+        self.decay_list: list[float] = decay.tolist() if self.diagonal else []
+        self.gain_list: list[float] = gain.tolist() if self.diagonal else []
 
     def __call__(self, x0: Array, c: Array) -> Array:
         """Return ``x(T)`` from ``x(0) = x0`` with input ``c``; shapes (N,) or (N, k)."""

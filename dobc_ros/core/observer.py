@@ -58,6 +58,23 @@ class DisturbanceObserver:
         self._zoh = LinearZOH(self.K, self.period)
         self.zhat = np.asarray(dhat0, dtype=float) - self.K @ self._xn(x0)
 
+    @property
+    def K(self) -> Array:
+        """Observer gain, shape (m, m)."""
+        return self._K
+
+    @K.setter
+    def K(self, value: Array) -> None:
+        self._K = np.asarray(value, dtype=float)
+        d = np.diag(self._K).copy()
+        # a diagonal K (the paper's 200 I) multiplies element-wise: the same values as K @ v for finite v
+        self._K_diag: Array | None = d if np.count_nonzero(self._K - np.diag(d)) == 0 else None
+        self._K_diag_list = d.tolist()
+
+    def _gain(self, v: Array) -> Array:
+        """``K v`` for a vector ``v`` (m,)."""
+        return self._K_diag * v if self._K_diag is not None else self._K @ v
+
     def _xn(self, x: Array) -> Array:
         return np.asarray(x, dtype=float)[-self.m:]
 
@@ -71,7 +88,7 @@ class DisturbanceObserver:
     def estimate(self, x: Array, zhat: Array | None = None) -> Array:
         """``Dhat = zhat + K x_n``, eq. (17)/(47); shape (m,)."""
         z = self.zhat if zhat is None else zhat
-        return z + self.K @ self._xn(x)
+        return z + self._gain(self._xn(x))
 
     def drive_term(self, x: Array, drive_input: Array) -> Array:
         """``F(x) + b``: ``b = u_r`` (eq. 46) or ``b = G(x) u`` (eq. 16); shape (m,)."""
@@ -98,15 +115,28 @@ class DisturbanceObserver:
 
         ``periods > 1`` spans that many control periods (a real-time sample was missed).
         """
-        K = self.K
         m = self.m
         xn = np.asarray(x, dtype=float)[-m:]
         xn_next = np.asarray(x_next, dtype=float)[-m:]
         span = self.period * periods
-        zoh = self._zoh if periods == 1 else LinearZOH(K, span)
+        if periods == 1 and self._K_diag is not None:
+            # diagonal K (so the ZOH is diagonal too): the same operations element by element on floats
+            # (measured, Dhat_k+1 and zhat_k+1 below, in this order, for each output j)
+            F = np.asarray(self.plant.F(x), dtype=float).tolist()
+            b = np.asarray(drive_input, dtype=float)
+            b = (self.plant.G(x) @ b if self.drive != "virtual_control" else b).tolist()
+            zoh = self._zoh
+            self.zhat = np.array([
+                dec * (z + k * a) + gam * (k * ((a1 - a) / span - (f + bj))) - k * a1
+                for dec, gam, k, z, a, a1, f, bj in zip(zoh.decay_list, zoh.gain_list, self._K_diag_list,
+                                                        np.asarray(self.zhat, dtype=float).tolist(), xn.tolist(),
+                                                        xn_next.tolist(), F, b)])
+            return
+        zoh = self._zoh if periods == 1 else LinearZOH(self._K, span)
         measured = (xn_next - xn) / span - self.drive_term(x, drive_input)
-        dhat_next = zoh(self.zhat + K @ xn, K @ measured)
-        self.zhat = dhat_next - K @ xn_next
+        gain = self._gain
+        dhat_next = zoh(self.zhat + gain(xn), gain(measured))
+        self.zhat = dhat_next - gain(xn_next)
 
     def hold(self, x_next: Array, dhat: Array) -> None:
         """Move to sample ``x_next`` keeping the estimate at ``dhat`` (no drive was available)."""

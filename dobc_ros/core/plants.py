@@ -26,6 +26,7 @@ any class registered under the entry-point group ``dobc_ros.plants``
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from importlib.metadata import entry_points
 from typing import Any
@@ -48,6 +49,18 @@ class Plant:
     :meth:`delta_F` and :meth:`d` (and :meth:`delta_G` if the true input gain
     differs from ``G``). A subclass that defines ``__init__`` must accept
     ``**kwargs`` and pass them on to ``super().__init__``.
+
+    Whether a subclass overrides :meth:`delta_G` is decided once per class
+    (:attr:`has_delta_G`): an eq. (3) plant (no ``dG``) skips the ``dG(x) u``
+    product and its zero matrix in every :meth:`dynamics` call.
+
+    A plant may also set :attr:`dynamics_floats` to a function
+    ``f(t, x, u) -> list`` computing :meth:`dynamics` on Python lists of floats
+    (``x`` length ``n*m``, ``u`` length ``m``), with the same arithmetic;
+    :class:`dobc_ros.core.step.PlantStepper` then runs RK4 on floats. It may raise
+    ``OverflowError``/``ValueError`` (``math.exp`` overflow, ``math.sin(inf)``),
+    in which case the stepper repeats the period with the array path, whose
+    ``inf``/``nan`` the divergence check then reports.
 
     Parameters
     ----------
@@ -76,6 +89,14 @@ class Plant:
     m: int = 0
     #: the plant-specific parameters (keys of :data:`PLANT_PARAMETER_NEUTRAL`) this plant uses
     uses: tuple[str, ...] = ()
+    #: whether the class overrides :meth:`delta_G` (set per class by ``__init_subclass__``)
+    has_delta_G: bool = False
+    #: optional float-list version of :meth:`dynamics` (see the class notes); ``None``: not available
+    dynamics_floats: Callable[[float, list[float], list[float]], list[float]] | None = None
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        cls.has_delta_G = cls.delta_G is not Plant.delta_G
 
     def __init__(self, uncertainty_gain: float = 1.0, disturbance_gain: float = 1.0,
                  disturbance_frequency_scale: float = 1.0, model_error: float = 0.0,
@@ -118,7 +139,7 @@ class Plant:
         included only when the applied input ``u`` (m,) is given.
         """
         unc = self.delta_F(x)
-        if u is not None:
+        if u is not None and self.has_delta_G:  # dG = 0 (eq. 3): no zero matrix, no product
             unc = unc + self.delta_G(x) @ u
         return self.uncertainty_gain * unc + self.disturbance_gain * self.d(x, self.disturbance_frequency_scale * t)
 
@@ -137,13 +158,40 @@ class Chen2014Plant(Plant):
     State ``x = [x11, x12, x21, x22]``; ``y = [x11, x12]``, ``y' = [x21, x22]``.
     ``G(x)`` is singular on a set of states (e.g. ``x12 x22 = 0`` with
     ``x11 x22 = 0`` gives a zero first column).
+
+    :meth:`F`, :meth:`G` and :meth:`dynamics` evaluate eq. (52) on Python floats
+    with :mod:`math` (one array allocation per call instead of a dozen small
+    numpy arrays and numpy-scalar ``sin``/``exp`` calls), with the arithmetic of
+    the array versions (:meth:`F_array`, :meth:`G_array`, :meth:`Plant.dynamics`).
+    Where ``math`` raises (``exp`` overflow, ``sin(inf)``) they fall back to the
+    array versions, which return ``inf``/``nan`` for the divergence check. A
+    subclass that overrides a term of eq. (52) gets the generic composition.
     """
 
     name = "chen2014_eq52"
     n = 2
     m = 2
 
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(**kwargs)
+        cls = type(self)
+        # the fused paths hold only while every term is eq. (52)'s; decided once
+        self._fused = all(getattr(cls, term) is getattr(Chen2014Plant, term)
+                          for term in ("F", "G", "delta_F", "delta_G", "d", "true_lumped"))
+        if self._fused and cls.dynamics is Chen2014Plant.dynamics:
+            self.dynamics_floats = self._dynamics_floats
+
     def F(self, x: Array) -> Array:
+        """Known drift of eq. (52), shape (2,)."""
+        try:
+            x11, x12, x21, x22 = x.tolist()
+            return np.array([(1.0 + x11**2) * x21 + x12 * math.exp(-0.5 * x22),
+                             math.sin(x11 * x22) + x21 * x12**2])
+        except (OverflowError, ValueError, AttributeError):  # overflow / sin(inf) / not an ndarray
+            return self.F_array(x)
+
+    def F_array(self, x: Array) -> Array:
+        """:meth:`F` with numpy (``inf``/``nan`` instead of exceptions), shape (2,)."""
         x11, x12, x21, x22 = x
         return np.array([
             (1.0 + x11**2) * x21 + x12 * np.exp(-0.5 * x22),
@@ -151,6 +199,17 @@ class Chen2014Plant(Plant):
         ])
 
     def G(self, x: Array) -> Array:
+        """Known input gain of eq. (52), shape (2, 2); singular on a set of states."""
+        try:
+            x11, x12, x21, x22 = x.tolist()
+            a, b = x12 * x22, x11 * x22
+            return np.array([[-1.0 + math.cos(a) + math.sin(b), 1.0],
+                             [1.0 - math.exp(a), 1.0 - a * math.exp(-x11 * x21)]])
+        except (OverflowError, ValueError, AttributeError):
+            return self.G_array(x)
+
+    def G_array(self, x: Array) -> Array:
+        """:meth:`G` with numpy (``inf``/``nan`` instead of exceptions), shape (2, 2)."""
         x11, x12, x21, x22 = x
         return np.array([
             [-1.0 + np.cos(x12 * x22) + np.sin(x11 * x22), 1.0],
@@ -170,6 +229,36 @@ class Chen2014Plant(Plant):
             0.2 * np.sin(0.5 * x11 * x22) + 0.3 * np.sin(0.2 * np.sqrt(t) * x12 * x21),
             0.3 * np.sin(0.25 * x12 * x21) + 0.2 * np.sin(0.2 * np.sqrt(t + 1.0) * x11 * x22),
         ])
+
+    def dynamics(self, t: float, x: Array, u: Array) -> Array:
+        """State derivative of eq. (52), shape (4,): ``[x21, x22, F + G u + c dF + c_d d(x, s t)]``."""
+        if self._fused:
+            try:
+                return np.array(self._dynamics_floats(t, x.tolist(), u.tolist()))
+            except (OverflowError, ValueError, AttributeError):
+                pass
+        return super().dynamics(t, x, u)
+
+    def _dynamics_floats(self, t: float, x: list[float], u: list[float]) -> list[float]:
+        """Eq. (52) on Python floats, fused: ``F + G u + (c dF + c_d d)`` term by term as :meth:`Plant.dynamics`."""
+        x11, x12, x21, x22 = x
+        u1, u2 = u
+        sin, exp = math.sin, math.exp
+        a, b = x12 * x22, x11 * x22
+        sb = sin(b)
+        F1 = (1.0 + x11**2) * x21 + x12 * exp(-0.5 * x22)
+        F2 = sb + x21 * x12**2
+        G11 = -1.0 + math.cos(a) + sb
+        G21 = 1.0 - exp(a)
+        G22 = 1.0 - a * exp(-x11 * x21)
+        dF1 = 0.2 * sin(0.1 * x11 * x21) + 0.3 * sin(0.2 * x12 * x22)
+        dF2 = 0.2 * sin(0.1 * x12 * x21) + 0.3 * sin(0.2 * x11 * x22)
+        ts = self.disturbance_frequency_scale * t
+        d1 = 0.2 * sin(0.5 * x11 * x22) + 0.3 * sin(0.2 * math.sqrt(ts) * x12 * x21)
+        d2 = 0.3 * sin(0.25 * x12 * x21) + 0.2 * sin(0.2 * math.sqrt(ts + 1.0) * x11 * x22)
+        ug, dg = self.uncertainty_gain, self.disturbance_gain
+        return [x21, x22, F1 + (G11 * u1 + u2) + (ug * dF1 + dg * d1),
+                F2 + (G21 * u1 + G22 * u2) + (ug * dF2 + dg * d2)]
 
 
 BUILTIN_PLANTS: dict[str, Callable[..., Plant]] = {

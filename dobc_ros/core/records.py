@@ -21,10 +21,9 @@ Array = NDArray[np.float64]
 def write_csv(path: str | Path, columns: list[str], data: Array) -> None:
     """Write ``data`` (shape (N, len(columns))) with a header row."""
     with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(columns)
-        for row in data:
-            w.writerow([repr(float(v)) for v in row])
+        csv.writer(fh).writerow(columns)
+        # one join per row: repr of a Python float is what csv.writer wrote for repr(float(v))
+        fh.writelines(",".join(map(repr, row)) + "\r\n" for row in np.asarray(data, dtype=float).tolist())
 
 
 def read_csv(path: str | Path) -> tuple[list[str], Array]:

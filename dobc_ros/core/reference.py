@@ -35,13 +35,46 @@ class SumOfSines:
         if not (self.a.shape == self.w.shape == self.p.shape) or self.offsets.size != self.a.shape[0]:
             raise ValueError("sum-of-sines reference: amplitudes, frequencies, phases must be (m, q), offsets (m,)")
         self.m = self.a.shape[0]
+        self._orders: dict[int, tuple[Array, Array]] = {}
+
+    def _order_terms(self, order: int) -> tuple[Array, Array]:
+        """``a w^k`` and ``k pi / 2`` for ``k = 0..order``, shapes (order + 1, m, q); computed once per order."""
+        terms = self._orders.get(order)
+        if terms is None:
+            k = np.arange(order + 1)[:, None, None]
+            terms = (self.a * self.w ** k, 0.5 * np.pi * k + np.zeros_like(self.w))
+            self._orders[order] = terms
+        return terms
 
     def __call__(self, t: float, order: int) -> Array:
-        """Return ``Y``, shape (order + 1, m), ``Y[k]`` the k-th derivative at ``t``."""
+        """Return ``Y``, shape (order + 1, m), ``Y[k]`` the k-th derivative at ``t``.
+
+        ``d^k/dt^k sin(w t + p) = w^k sin(w t + p + k pi/2)``: one ``sin`` over all
+        orders at once, shape (order + 1, m, q), summed over the q sines.
+        """
+        amp, shift = self._order_terms(order)
+        out: Array = np.add.reduce(amp * np.sin((self.w * t + self.p) + shift), axis=2)
+        out[0] += self.offsets
+        return out
+
+    def table(self, times: Array, order: int) -> Array:
+        """:meth:`__call__` at many times in one evaluation; shape (len(times), order + 1, m).
+
+        ``table(ts, order)[i]`` equals ``self(ts[i], order)`` (the same element-wise
+        operations); the sampled simulator evaluates the reference on its time grid
+        in blocks this way.
+        """
+        amp, shift = self._order_terms(order)
+        t = np.asarray(times, dtype=float)[:, None, None, None]
+        out: Array = np.add.reduce(amp * np.sin((self.w * t + self.p) + shift), axis=3)
+        out[:, 0] += self.offsets
+        return out
+
+    def loop(self, t: float, order: int) -> Array:
+        """:meth:`__call__` computed order by order (the reference implementation the tests compare with)."""
         out = np.empty((order + 1, self.m))
         arg = self.w * t + self.p
         for k in range(order + 1):
-            # d^k/dt^k sin(wt+p) = w^k sin(wt + p + k pi/2)
             out[k] = np.sum(self.a * self.w**k * np.sin(arg + 0.5 * np.pi * k), axis=1)
         out[0] += self.offsets
         return out

@@ -13,6 +13,7 @@ Both record one row per control sample ``t_k = k T``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -30,6 +31,9 @@ from .step import PlantStepper, build_plant_stepper, state_labels
 
 Array = NDArray[np.float64]
 MODES = ("continuous", "sampled")
+
+#: samples of the reference evaluated at once by the sampled loop (references with a ``table`` method)
+REFERENCE_BLOCK = 1000
 
 
 def csv_columns(n: int, m: int) -> list[str]:
@@ -66,8 +70,16 @@ class SimResult:
         return columns_of(self.columns, self.data, prefix)
 
 
-def _row(t: float, x: Array, Yd: Array, out: ControlOutput, u: Array, dhat: Array, W: Array) -> Array:
-    return np.concatenate(([t], x, Yd[0], out.signals.E[0], out.v, u, out.ur, dhat, [np.linalg.norm(W)]))
+def _row(t: float, x: Array, Yd: Array, out: ControlOutput, u: Array, dhat: Array, W: Array) -> list[float]:
+    """One CSV row as Python floats (the columns of :func:`csv_columns`); ``|W|_F`` as ``np.linalg.norm``."""
+    w = W.ravel()
+    return [t, *x.tolist(), *Yd[0].tolist(), *out.signals.E[0].tolist(), *out.v.tolist(), *u.tolist(),
+            *out.ur.tolist(), *dhat.tolist(), math.sqrt(w.dot(w))]
+
+
+def _finite(row: list[float]) -> bool:
+    """Whether every value of ``row`` is finite (one ``sum`` in the common case)."""
+    return math.isfinite(sum(row)) or all(map(math.isfinite, row))
 
 
 def _drive_input(obs: DisturbanceObserver, out: ControlOutput) -> Array:
@@ -102,7 +114,7 @@ def simulate(values: Mapping[str, Any], mode: str, duration: float) -> SimResult
     ref = build_reference(values)
     x = np.asarray(values["initial_state"], dtype=float).copy()
     labels = state_labels(n, m)
-    rows: list[Array] = []
+    rows: list[list[float]] = []
     divergence: DivergenceError | None = None
     run = _run_sampled if mode == "sampled" else _run_continuous
     try:
@@ -121,28 +133,43 @@ def _law(ctrl: AdaptiveFuzzyController, t: float, x: Array, Yd: Array, dhat: Arr
         raise DivergenceError(t, str(exc)) from None
 
 
-def _run_sampled(rows: list[Array], steps: int, T: float, n: int, x: Array, stepper: PlantStepper,
+def _run_sampled(rows: list[list[float]], steps: int, T: float, n: int, x: Array, stepper: PlantStepper,
                  obs: DisturbanceObserver, ctrl: AdaptiveFuzzyController, ref: Any, labels: list[str]) -> None:
+    law, apply, advance, check = ctrl.law, stepper.apply, stepper.advance, stepper.check
+    estimate, update_observer, update_weights = obs.estimate, obs.update, ctrl.update_weights
+    by_ur = obs.drive == "virtual_control"
+    append = rows.append
+    table = getattr(ref, "table", None)  # a reference that can be evaluated on the time grid in blocks
+    block: Array = np.empty(0)
     for k in range(steps + 1):
         t = k * T
-        Yd = ref(t, n)
-        dhat = obs.estimate(x)
-        out = _law(ctrl, t, x, Yd, dhat)
-        u = stepper.apply(out.v)
+        if table is not None:
+            j = k % REFERENCE_BLOCK
+            if j == 0:
+                block = table(np.arange(k, min(k + REFERENCE_BLOCK, steps + 1)) * T, n)
+            Yd = block[j]
+        else:
+            Yd = ref(t, n)
+        dhat = estimate(x)
+        try:
+            out = law(x, Yd, dhat)
+        except SingularGainError as exc:
+            raise DivergenceError(t, str(exc)) from None
+        u = apply(out.v)
         row = _row(t, x, Yd, out, u, dhat, ctrl.W)
-        if not np.all(np.isfinite(row)):
+        if not _finite(row):
             raise DivergenceError(t, "non-finite control signal")
-        rows.append(row)
+        append(row)
         if k == steps:
             return
-        ctrl.update_weights(out)
-        x_next = stepper.advance(t, x, u)
-        stepper.check(t + T, x_next, labels)
-        obs.update(x, x_next, _drive_input(obs, out))
+        update_weights(out)
+        x_next = advance(t, x, u)
+        check(t + T, x_next, labels)
+        update_observer(x, x_next, out.ur if by_ur else out.v)
         x = x_next
 
 
-def _run_continuous(rows: list[Array], steps: int, T: float, n: int, x: Array, stepper: PlantStepper,
+def _run_continuous(rows: list[list[float]], steps: int, T: float, n: int, x: Array, stepper: PlantStepper,
                     obs: DisturbanceObserver, ctrl: AdaptiveFuzzyController, ref: Any, labels: list[str]) -> None:
     N, m = x.size, obs.m
     r = ctrl.W.shape[0]
@@ -167,7 +194,7 @@ def _run_continuous(rows: list[Array], steps: int, T: float, n: int, x: Array, s
         dhat = obs.estimate(xs, zhat)
         out = _law(ctrl, t, xs, Yd, dhat, W)
         row = _row(t, xs, Yd, out, stepper.apply(out.v), dhat, W)
-        if not np.all(np.isfinite(row)):
+        if not _finite(row):
             raise DivergenceError(t, "non-finite control signal")
         rows.append(row)
         if k == steps:

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import DivergenceError
-from .integrate import rk4_step
+from .integrate import rk4_step, rk4_step_floats
 from .plants import Plant
 from .saturation import saturate
 
@@ -64,18 +64,36 @@ class PlantStepper:
         return saturate(v, self.lower, self.upper)
 
     def advance(self, t: float, x: Array, u: Array) -> Array:
-        """Integrate from ``t`` over one period with ``u`` held; returns ``x(t + T)``."""
-        f = self.plant.dynamics
-        held = lambda tt, xx: f(tt, xx, u)
+        """Integrate from ``t`` over one period with ``u`` held; returns ``x(t + T)``.
+
+        With a plant that offers :attr:`~dobc_ros.core.plants.Plant.dynamics_floats`
+        the RK4 stages run on Python floats (:func:`~dobc_ros.core.integrate.rk4_step_floats`,
+        the same arithmetic as :func:`~dobc_ros.core.integrate.rk4_step`); if that
+        raises (``math`` overflow), the period is repeated with the array path.
+        """
         h = self.step
+        fast = self.plant.dynamics_floats
+        if fast is not None:
+            try:
+                xs, us = np.asarray(x, dtype=float).tolist(), np.asarray(u, dtype=float).tolist()
+                for i in range(self.substeps):
+                    xs = rk4_step_floats(fast, t + i * h, xs, us, h)
+                return np.array(xs)
+            except (OverflowError, ValueError):
+                pass  # the array path below returns the inf/nan that the divergence check reports
+        f = self.plant.dynamics
         for i in range(self.substeps):
-            x = rk4_step(held, t + i * h, x, h)
+            x = rk4_step(f, t + i * h, x, h, u)
         return x
 
     def check(self, t: float, x: Array, labels: list[str]) -> None:
         """Raise DivergenceError if ``x`` is non-finite or beyond the bound."""
+        # the common case without a numpy call: sum |x_i| >= max |x_i| (also in floating point), and
+        # NaN or inf make the sum fail the comparison
+        if sum(map(abs, x.tolist() if isinstance(x, np.ndarray) else list(x))) <= self.bound:
+            return
         top = np.abs(x).max()
-        if top <= self.bound and top != np.inf:  # the common case in one reduction (NaN fails the comparison)
+        if top <= self.bound and top != np.inf:  # NaN fails the comparison
             return
         bad = ~np.isfinite(x)
         if bad.any():
