@@ -605,11 +605,8 @@ def test_recorder_sigkilled_keeps_everything_flushed_and_bag_info_reports_it(tmp
 
 # ====================================================================== soak (60 s in CI; bench/soak.py for >= 10 min)
 
-@pytest.mark.load_sensitive
 @pytest.mark.soak
 @pytest.mark.timeout(150)
-@pytest.mark.xfail(reason="open defect: deadline misses per tick rise during the first minute (0.1 -> 0.3-0.7 measured on the "
-                          "loaded 2-core machine); memory and input ages pass; see docs/RELIABILITY.md", strict=False)
 def test_soak_60_seconds(tmp_path):
     sys.path.insert(0, str(ROOT / "bench"))
     import soak

@@ -47,6 +47,8 @@ from dobc_ros.nodes.common import (
 from msg_tools.convert import MessageError, from_msg, reference_labels, state_labels, to_msg, tracking_error_labels, vector_labels, weight_labels
 
 GAIN_PARAMS = ("k", "gamma", "beta", "adaptation_gain", "delta")
+#: real time, sample-driven: a state sample older than this many periods when handled is skipped (a backlog)
+BACKLOG_PERIODS = 2
 
 
 class AdaptiveFuzzyControllerNode(DobcNode):
@@ -71,6 +73,7 @@ class AdaptiveFuzzyControllerNode(DobcNode):
         self.last_stamp = -1
         self.last_msgs: list[tuple[str, JointState]] = []
         self.timing = LoopTiming(self.T)
+        self.late_skipped = 0
         if not self.lockstep:
             self.create_timer(self.T, self.realtime_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -171,11 +174,17 @@ class AdaptiveFuzzyControllerNode(DobcNode):
         """Compute the newest state sample if it is new and its inputs are in (or ``force``: with the newest ones).
 
         Without ``force`` it waits for the reference and the estimate stamped like the state, unless those
-        inputs are stale (then it goes ahead at once: a dead observer costs no extra latency).
+        inputs are stale (then it goes ahead at once: a dead observer costs no extra latency), and it skips a
+        sample more than :data:`BACKLOG_PERIODS` periods old when it is handled: the node is working through a
+        backlog, and computing every queued sample would only grow it (the newest one is computed, or the
+        watchdog computes the newest sample with ``force``).
         """
         st, ref, dh = (self.latest.get(t) for t in (TOPIC_STATE, TOPIC_REFERENCE, TOPIC_DISTURBANCE))
         if st is None or ref is None or st[0] <= self.last_stamp:
             return  # nothing new (or no reference yet)
+        if not force and self.get_clock().now().nanoseconds - st[0] > BACKLOG_PERIODS * self.T_ns:
+            self.late_skipped += 1
+            return
         limit = int(self.values["stale_after_periods"]) * self.T
         ref_stale = now - ref[2] > limit
         dh_fresh = dh is not None and now - dh[2] <= limit
@@ -194,6 +203,7 @@ class AdaptiveFuzzyControllerNode(DobcNode):
         self.set_status(DiagnosticStatus.WARN if problems else DiagnosticStatus.OK, "; ".join(problems) or "ok")
         if self.event_driven:
             self.timing.tick()
+            self.diag_values["late_samples_skipped"] = str(self.late_skipped)
         self.compute(st[0], st[1], ref[1], dhat)
 
 
