@@ -175,14 +175,18 @@ def test_bad_parameters_at_launch_are_refused_with_the_reason(tmp_path):
     assert "gamma must be > 0.5" in procs.log("ctrl")
 
 
-@pytest.mark.skipif(shutil.which("colcon") is None, reason="colcon not installed")
+# colcon from the PATH, or beside this interpreter (a venv that is not activated, as in .ci/run)
+COLCON = shutil.which("colcon") or shutil.which("colcon", path=str(Path(sys.executable).parent))
+
+
+@pytest.mark.skipif(COLCON is None, reason="colcon not installed")
 def test_colcon_build_layout_and_executables_start(tmp_path):
     src = tmp_path / "ws" / "src" / "dobc_ros"
     files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True).stdout.split()
     for f in files:
         (src / f).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(ROOT / f, src / f)
-    b = subprocess.run(["colcon", "build"], cwd=tmp_path / "ws", capture_output=True, text=True, timeout=300)
+    b = subprocess.run([str(COLCON), "build"], cwd=tmp_path / "ws", capture_output=True, text=True, timeout=300)
     assert b.returncode == 0, b.stdout + b.stderr
     lib = tmp_path / "ws" / "install" / "dobc_ros" / "lib" / "dobc_ros"
     assert (tmp_path / "ws" / "install" / "dobc_ros" / "share" / "ament_index" / "resource_index" / "packages" / "dobc_ros").exists()
