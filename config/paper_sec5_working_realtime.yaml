@@ -5,8 +5,9 @@
 #     0.033 / 0.025 against the sampled simulation's 0.022 / 0.023, max 0.075). At 200 Hz every period is
 #     answered: RMS 0.0218 / 0.0229 against 0.0219 / 0.0229; at 500 Hz 73 % of the periods, RMS 0.021 / 0.025.
 #     Measured with the default sample-driven nodes and EventsExecutor (docs/PERFORMANCE.md, "Real time").
-#   (An earlier version also lowered K to 20 because timer-driven nodes added 1-2 periods of input age; the
-#   sample-driven nodes do not, and K = 200 tracks as above.)
+#   (An earlier version also lowered K to 20: the plant stamped each tick with its ROS time but advanced one
+#   period per tick, so late ticks put the observer and the reference ahead of the plant and K = 200 degraded.
+#   With the plant's time locked to the wall clock K = 200 tracks, as above: bench/realtime_tracking.py.)
 # Chen, Chen & Wu (2014), Section 6 example (eq. 52) with the Section 5 controller
 # (eqs. 41, 46-48, 51): the closest configuration found under which the scheme stays
 # bounded over 0-25 s, tracks with errors of the order of Fig. 3 and visibly saturates

@@ -42,6 +42,13 @@ def test_realtime_smoke():
     assert all(f"| 100 | {ex}, {trig} |" in out for ex in ("single", "events") for trig in ("sample", "timer")), out
 
 
+@pytest.mark.timeout(300)
+def test_realtime_tracking_smoke(tmp_path):
+    out = _run("realtime_tracking.py", "--duration", "3", "--repeats", "1", "--transient", "1", "--domain-id", DOMAIN,
+               "--plot", str(tmp_path / "rt.png"))
+    assert "| sample |" in out and "| timer |" in out and "| dobc-sim sampled |" in out and (tmp_path / "rt.png").exists()
+
+
 def test_core_parts_smoke():
     out = _run("core_parts.py", "--repeats", "1", "--scale", "0.01")
     assert "| ctrl.law" in out and "| write_csv" in out

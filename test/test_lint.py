@@ -16,7 +16,7 @@ def _run(*args):
 
 @pytest.mark.skipif(shutil.which("ruff") is None and _run("ruff", "--version").returncode != 0, reason="ruff not installed")
 def test_ruff_clean():
-    p = _run("ruff", "check", "dobc_ros", "msg_tools", "test", "setup.py")
+    p = _run("ruff", "check", "dobc_ros", "msg_tools", "test", "bench", "launch", "examples", "setup.py")
     assert p.returncode == 0, p.stdout + p.stderr
 
 
