@@ -242,6 +242,9 @@ def test_realtime_run_tracks_within_tolerance_of_sampled_simulation(tmp_path):
     e_rt = rt[:, [cols.index("e_1"), cols.index("e_2")]][t_rt >= 2.0]
     e_sim = sim.column("e")[sim.data[:, 0] >= 2.0]
     assert span > 0.95 * duration, f"the recorded rows cover {span:.2f} s from t = {rt[0, 0]:.3f} of a {duration:g} s run"
+    # the plant's time is locked to the wall clock: samples are stamped t0 + kT, so stamps differ by whole periods
+    periods = np.diff(rt[:, 0]) * rate
+    assert np.all(periods > 0.5) and np.allclose(periods, np.round(periods), rtol=0, atol=1e-3), periods[:10]
     assert np.all(np.isfinite(rt))
     rms_rt, rms_sim = np.sqrt(np.mean(e_rt ** 2, axis=0)), np.sqrt(np.mean(e_sim ** 2, axis=0))
     print(f"RMS e after 2 s: real time {rms_rt}, sampled simulation {rms_sim}; max |e| {np.abs(e_rt).max(axis=0)}")
