@@ -74,6 +74,8 @@ class AdaptiveFuzzyControllerNode(DobcNode):
         self.last_msgs: list[tuple[str, JointState]] = []
         self.timing = LoopTiming(self.T)
         self.late_skipped = 0
+        if self.event_driven:
+            self.diag_values["late_samples_skipped"] = "0"
         if not self.lockstep:
             self.create_timer(self.T, self.realtime_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -125,7 +127,7 @@ class AdaptiveFuzzyControllerNode(DobcNode):
             if self.realtime_stamp_ok(topic, s, prev[0] if prev else None, self.T_ns):
                 self.latest[topic] = (s, vals, time.monotonic())
                 if self.event_driven:
-                    self.realtime_step(time.monotonic(), force=False)
+                    self.realtime_step(self.latest[topic][2], force=False)
             return
         kind = self.lockstep_stamp(topic, s, self.last_stamp if self.last_stamp >= 0 else None, self.T_ns)
         if kind == "repeat":
@@ -164,7 +166,7 @@ class AdaptiveFuzzyControllerNode(DobcNode):
             if item is not None:
                 self.timing.ages[name] = now - item[2]
         st = self.latest.get(TOPIC_STATE)
-        if st is not None and now - st[2] > int(self.values["stale_after_periods"]) * self.T:
+        if st is not None and now - st[2] > self.stale_limit:
             self.set_status(DiagnosticStatus.ERROR, f"no state for more than {self.values['stale_after_periods']} periods: not commanding")
             return
         # sample mode: a state sample whose reference or estimate is over half a period late goes ahead without them
@@ -184,8 +186,9 @@ class AdaptiveFuzzyControllerNode(DobcNode):
             return  # nothing new (or no reference yet)
         if not force and self.get_clock().now().nanoseconds - st[0] > BACKLOG_PERIODS * self.T_ns:
             self.late_skipped += 1
+            self.diag_values["late_samples_skipped"] = str(self.late_skipped)
             return
-        limit = int(self.values["stale_after_periods"]) * self.T
+        limit = self.stale_limit
         ref_stale = now - ref[2] > limit
         dh_fresh = dh is not None and now - dh[2] <= limit
         if not force and ((ref[0] < st[0] and not ref_stale) or
@@ -203,7 +206,6 @@ class AdaptiveFuzzyControllerNode(DobcNode):
         self.set_status(DiagnosticStatus.WARN if problems else DiagnosticStatus.OK, "; ".join(problems) or "ok")
         if self.event_driven:
             self.timing.tick()
-            self.diag_values["late_samples_skipped"] = str(self.late_skipped)
         self.compute(st[0], st[1], ref[1], dhat)
 
 

@@ -271,6 +271,11 @@ class DobcNode(Node):
         self.finished: Future = Future()
 
     @property
+    def stale_limit(self) -> float:
+        """Age [s] beyond which a real-time input is stale: ``stale_after_periods`` control periods (read live)."""
+        return int(self.values["stale_after_periods"]) * self.T
+
+    @property
     def timing(self) -> LoopTiming:
         """The loop's timing record; assigning one ties its staleness threshold to ``stale_after_periods``."""
         return self._timing
@@ -278,7 +283,7 @@ class DobcNode(Node):
     @timing.setter
     def timing(self, timing: LoopTiming) -> None:
         if isinstance(timing.ages, _Ages):
-            timing.ages.limit = lambda: int(self.values["stale_after_periods"]) * timing.period
+            timing.ages.limit = lambda: self.stale_limit
         self._timing = timing
 
     def finish(self, code: int) -> None:

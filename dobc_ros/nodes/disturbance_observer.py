@@ -146,7 +146,7 @@ class DisturbanceObserverNode(DobcNode):
         if st is None:
             return
         self.timing.ages["state"] = now - st[2]
-        if now - st[2] > int(self.values["stale_after_periods"]) * self.T:
+        if now - st[2] > self.stale_limit:
             self.set_status(DiagnosticStatus.WARN, f"no state for more than {self.values['stale_after_periods']} periods: estimate held, not published")
             return
         if not self.event_driven:
@@ -158,7 +158,7 @@ class DisturbanceObserverNode(DobcNode):
         if st is None or (self.prev is not None and st[0] == self.prev[0]):
             return  # no new sample
         drv = self.latest_drive
-        drive = drv[1] if drv is not None and now - drv[2] <= int(self.values["stale_after_periods"]) * self.T else None
+        drive = drv[1] if drv is not None and now - drv[2] <= self.stale_limit else None
         if drive is None and self.prev is not None:
             self.set_status(DiagnosticStatus.WARN, f"no fresh {self.drive_topic} input: estimate held")
         else:

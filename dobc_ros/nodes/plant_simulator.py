@@ -10,11 +10,11 @@ if none arrives within 0.25 s it re-sends the current state (receivers ignore
 duplicates), so a message lost to a discovery race cannot stall the loop.
 Real time: a steady-clock timer at ``control_rate`` applies the newest command,
 or zero input once the newest command is older than ``stale_after_periods``.
-The plant's time is locked to the wall clock: sample k is stamped t0 + k T (never
-ahead of the wall clock), and
-a tick that comes late advances every period that has passed with the input
-held (what a physical plant behind a zero-order hold does when its controller
-is late), so stamps, the plant's t and y_d(t) stay consistent.
+The plant's time is locked to the wall clock: sample k is stamped t0 + k T
+(never ahead of the wall clock), and a tick that comes late advances every
+period that has passed with the input held (what a physical plant behind a
+zero-order hold does when its controller is late), so stamps, the plant's t and
+y_d(t) stay consistent.
 
 Exit codes: 0 finished (``stop_time``) or stopped, 1 bad parameters, 3 diverged.
 """
@@ -80,7 +80,7 @@ class PlantSimulator(DobcNode):
 
     # ------------------------------------------------------------ shared
     def stamp(self) -> int:
-        """Stamp of the current sample: simulation time (lockstep) or the ROS time it was taken (real time)."""
+        """Stamp of the current sample: simulation time k T (lockstep) or t0 + k T in ROS time (real time)."""
         return self.k * self.T_ns if self.lockstep else self.t0_ns + self.k * self.T_ns
 
     def publish_state(self) -> None:
@@ -205,7 +205,7 @@ class PlantSimulator(DobcNode):
             self.publish_state()
             return
         self.timing.tick()
-        limit = int(self.values["stale_after_periods"]) * self.T
+        limit = self.stale_limit
         cmd = self.latest_cmd
         age = time.monotonic() - cmd[2] if cmd is not None else float("inf")
         self.timing.ages["command"] = age if cmd is not None else -1.0
