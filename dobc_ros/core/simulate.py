@@ -135,9 +135,8 @@ def _law(ctrl: AdaptiveFuzzyController, t: float, x: Array, Yd: Array, dhat: Arr
 
 def _run_sampled(rows: list[list[float]], steps: int, T: float, n: int, x: Array, stepper: PlantStepper,
                  obs: DisturbanceObserver, ctrl: AdaptiveFuzzyController, ref: Any, labels: list[str]) -> None:
-    law, apply, advance, check = ctrl.law, stepper.apply, stepper.advance, stepper.check
+    apply, advance, check = stepper.apply, stepper.advance, stepper.check
     estimate, update_observer, update_weights = obs.estimate, obs.update, ctrl.update_weights
-    by_ur = obs.drive == "virtual_control"
     append = rows.append
     table = getattr(ref, "table", None)  # a reference that can be evaluated on the time grid in blocks
     block: Array = np.empty(0)
@@ -151,10 +150,7 @@ def _run_sampled(rows: list[list[float]], steps: int, T: float, n: int, x: Array
         else:
             Yd = ref(t, n)
         dhat = estimate(x)
-        try:
-            out = law(x, Yd, dhat)
-        except SingularGainError as exc:
-            raise DivergenceError(t, str(exc)) from None
+        out = _law(ctrl, t, x, Yd, dhat)
         u = apply(out.v)
         row = _row(t, x, Yd, out, u, dhat, ctrl.W)
         if not _finite(row):
@@ -165,7 +161,7 @@ def _run_sampled(rows: list[list[float]], steps: int, T: float, n: int, x: Array
         update_weights(out)
         x_next = advance(t, x, u)
         check(t + T, x_next, labels)
-        update_observer(x, x_next, out.ur if by_ur else out.v)
+        update_observer(x, x_next, _drive_input(obs, out))
         x = x_next
 
 
