@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from .batch import Case, CaseResult, default_workers, fmt_num, fmt_overrides, fmt_vec, load_case, parse_override, run_case, run_jobs
-from .core.errors import ConfigError, DobcError
+from .core.errors import ConfigError, DobcError, error_line
 from .core.records import columns_of, write_csv
 from .core.simulate import MODES
 
@@ -231,11 +231,8 @@ def command(configs: Sequence[str], output: str, duration: float = 25.0, mode: s
         if save_runs:
             for k, r in enumerate(results):
                 write_csv(out / f"run_{k + 1:02d}.csv", r.columns, r.data)
-    except DobcError as exc:
-        print(f"dobc-compare: error: {exc}", file=sys.stderr)
-        return EXIT_ERROR
-    except OSError as exc:
-        print(f"dobc-compare: error: {exc.filename}: {exc.strerror}", file=sys.stderr)
+    except (DobcError, OSError) as exc:
+        print(error_line("dobc-compare", exc), file=sys.stderr)
         return EXIT_ERROR
     if not quiet:
         print(md, end="")

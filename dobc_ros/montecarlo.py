@@ -39,7 +39,7 @@ import numpy as np
 
 from .batch import ENGINES, default_workers, fmt_num, load_case, parse_override, run_case, run_jobs
 from .core.config import validate
-from .core.errors import ConfigError, DobcError
+from .core.errors import ConfigError, DobcError, error_line
 from .core.simulate import MODES
 
 EXIT_OK, EXIT_ERROR, EXIT_USAGE = 0, 1, 2
@@ -309,11 +309,8 @@ def command(config: str, runs: int = 20, seed: int = 0, only_seed: int | None = 
                 (out / "summary.md").write_text(md)
                 write_runs_csv(out / "runs.csv", records)
                 write_histogram(out / "max_error_hist.png", records, threshold, f"{Path(config).stem}: {len(records)} runs, seed {seed}")
-    except DobcError as exc:
-        print(f"dobc-montecarlo: error: {exc}", file=sys.stderr)
-        return EXIT_ERROR
-    except OSError as exc:
-        print(f"dobc-montecarlo: error: {exc.filename}: {exc.strerror}", file=sys.stderr)
+    except (DobcError, OSError) as exc:
+        print(error_line("dobc-montecarlo", exc), file=sys.stderr)
         return EXIT_ERROR
     if not quiet:
         if only_seed is not None:

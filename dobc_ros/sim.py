@@ -17,7 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from .core.config import load_params_file, validate
-from .core.errors import DobcError
+from .core.errors import DobcError, error_line
 from .core.records import write_csv
 from .core.simulate import MODES, simulate
 
@@ -64,11 +64,8 @@ def command(config: str, mode: str, duration: float, output: str, step: float | 
             if len(result.data) > 1:
                 md = metrics_markdown(run_metrics(result.columns, result.data, lower, upper))
                 (Path(plots) / "metrics.md").write_text(md)
-    except DobcError as exc:
-        print(f"dobc-sim: error: {exc}", file=sys.stderr)
-        return EXIT_ERROR
-    except OSError as exc:
-        print(f"dobc-sim: error: {exc.filename}: {exc.strerror}", file=sys.stderr)
+    except (DobcError, OSError) as exc:
+        print(error_line("dobc-sim", exc), file=sys.stderr)
         return EXIT_ERROR
     if result.divergence is not None:
         print(f"{result.divergence} (CSV keeps {len(result.data)} samples up to t={result.data[-1, 0]:.6g})", file=sys.stderr)

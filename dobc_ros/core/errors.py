@@ -34,3 +34,14 @@ class DivergenceError(DobcError, RuntimeError):
         super().__init__(f"diverged at t={t:.6g}: {cause}")
         self.t = t
         self.cause = cause
+
+
+def error_line(prog: str, exc: DobcError | OSError) -> str:
+    """The one-line report a command-line layer prints for ``exc``: ``<prog>: error: <reason>``.
+
+    An ``OSError`` is reported as ``<file>: <strerror>`` (the traceback-free form of
+    what the OS said); the package's own errors by their message.
+    """
+    if isinstance(exc, OSError):
+        return f"{prog}: error: {exc.filename}: {exc.strerror}"
+    return f"{prog}: error: {exc}"
