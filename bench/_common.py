@@ -89,22 +89,27 @@ def node_cmd(name: str, *ros_args: str) -> list[str]:
 
 
 class Procs:
-    """Child processes of one run; each is ended by its PID (SIGINT, then SIGKILL) on exit."""
+    """Child processes of one run; each is ended by its PID (SIGINT, then SIGKILL) on exit.
 
-    def __init__(self, env: dict[str, str], logdir: Path) -> None:
+    Output goes to ``<logdir>/<name>.log``, or nowhere without a ``logdir``. The
+    multi-process tests use it too (``test/ros_helpers.py``, :class:`Processes`).
+    """
+
+    def __init__(self, env: dict[str, str], logdir: Path | None) -> None:
         self.env = env
         self.logdir = logdir
-        logdir.mkdir(parents=True, exist_ok=True)
+        if logdir is not None:
+            logdir.mkdir(parents=True, exist_ok=True)
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
 
     def start(self, name: str, cmd: list[str]) -> subprocess.Popen[bytes]:
-        out = open(self.logdir / f"{name}.log", "wb")
+        out = open(self.logdir / f"{name}.log", "wb") if self.logdir is not None else subprocess.DEVNULL
         p = subprocess.Popen(cmd, env=self.env, stdout=out, stderr=subprocess.STDOUT, cwd=ROOT, start_new_session=True)
         self.procs[name] = p
         return p
 
     def log(self, name: str) -> str:
-        return (self.logdir / f"{name}.log").read_text(errors="replace")
+        return (self.logdir / f"{name}.log").read_text(errors="replace") if self.logdir is not None else ""
 
     def stop(self, name: str, timeout: float = 5.0) -> int | None:
         p = self.procs[name]

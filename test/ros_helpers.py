@@ -9,13 +9,15 @@ from __future__ import annotations
 
 import itertools
 import os
-import signal
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "bench"))
+
+from _common import Procs, wait_for  # noqa: E402  (the benchmarks' process set; wait_for is re-exported)
+
+__all__ = ["NODES", "ROOT", "Processes", "fresh_domain_id", "node_cmd", "ros_env", "wait_for"]
 NODES = ("plant_simulator", "disturbance_observer", "adaptive_fuzzy_controller", "reference_generator")
 _counter = itertools.count()
 
@@ -37,47 +39,9 @@ def node_cmd(name: str, *ros_args: str, namespace: str = "/dobc") -> list[str]:
     return [sys.executable, "-m", f"dobc_ros.nodes.{name}", "--ros-args", "-r", f"__ns:={namespace}", *ros_args]
 
 
-class Processes:
-    """Start processes in one domain; end each by PID on exit (SIGINT, then SIGKILL)."""
+class Processes(Procs):
+    """Start processes in one domain (its own unless given); end each by PID on exit (SIGINT, then SIGKILL)."""
 
     def __init__(self, domain_id: int | None = None, logdir: Path | None = None) -> None:
         self.domain_id = fresh_domain_id() if domain_id is None else domain_id
-        self.env = ros_env(self.domain_id)
-        self.procs: dict[str, subprocess.Popen] = {}
-        self.logdir = logdir
-
-    def start(self, name: str, cmd: list[str]) -> subprocess.Popen:
-        out = open(self.logdir / f"{name}.log", "w") if self.logdir else subprocess.DEVNULL
-        p = subprocess.Popen(cmd, env=self.env, stdout=out, stderr=subprocess.STDOUT, cwd=ROOT, start_new_session=True)
-        self.procs[name] = p
-        return p
-
-    def log(self, name: str) -> str:
-        return (self.logdir / f"{name}.log").read_text() if self.logdir else ""
-
-    def stop(self, name: str, timeout: float = 5.0) -> int | None:
-        p = self.procs[name]
-        if p.poll() is None:
-            p.send_signal(signal.SIGINT)
-            try:
-                p.wait(timeout)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait(5)
-        return p.returncode
-
-    def __enter__(self) -> Processes:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        for name in list(self.procs):
-            self.stop(name)
-
-
-def wait_for(predicate, timeout: float, interval: float = 0.05) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if predicate():
-            return True
-        time.sleep(interval)
-    return predicate()
+        super().__init__(ros_env(self.domain_id), logdir)
