@@ -153,7 +153,7 @@ def test_plant_saturation_limits_change_during_run(tmp_path):
         setter = ParamSetter(procs.domain_id, "/dobc/plant_simulator")
         try:
             assert wait_for(lambda: "starting the lockstep run" in (tmp_path / "plant_simulator.log").read_text(), 60)
-            time.sleep(0.05)
+            time.sleep(0.3)  # past the first 50 steps (the check below) at any rate up to ~1000 steps/s: 1200 take >= 1.2 s
             r = setter.set({"saturation_lower": [-0.5, -0.5], "saturation_upper": [0.5, 0.5]})
         finally:
             setter.close()
