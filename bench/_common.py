@@ -83,6 +83,16 @@ def ros_env(domain_id: int, executor: str | None = None) -> dict[str, str]:
     return env
 
 
+def config_with(config: Path, out: Path, **params: Any) -> Path:
+    """A copy of the ROS 2 params file ``config`` at ``out`` with ``params`` set for every node (``/**``)."""
+    import yaml
+
+    doc = yaml.safe_load(config.read_text())
+    doc["/**"]["ros__parameters"].update(params)
+    out.write_text(yaml.safe_dump(doc))
+    return out
+
+
 def node_cmd(name: str, *ros_args: str) -> list[str]:
     """Command line of one node (as ``dobc-launch`` starts it)."""
     return [sys.executable, "-m", f"dobc_ros.nodes.{name}", "--ros-args", "-r", "__ns:=/dobc", *ros_args]

@@ -23,8 +23,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _common import CONFIG, NODES, header, ros_env  # noqa: E402
-from realtime import rate_config  # noqa: E402
+from _common import CONFIG, NODES, config_with, header, ros_env  # noqa: E402
 
 from dobc_ros.launcher import Launch  # noqa: E402
 
@@ -66,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="dobc-bench-prof-") as tmp:
         out = a.out or Path(tmp)
         out.mkdir(parents=True, exist_ok=True)
-        config = rate_config(a.config, a.rate, Path(tmp) / "rate.yaml") if a.rate else a.config
+        config = config_with(a.config, Path(tmp) / "rate.yaml", control_rate=float(a.rate), realtime_trigger="sample") if a.rate else a.config
         launch = Launch(str(config), a.mode, a.settle + a.seconds + 60.0, domain_id=a.domain_id, logdir=str(out))
         launch.env.update(ros_env(a.domain_id, a.executor))
         try:

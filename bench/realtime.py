@@ -39,11 +39,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _common import CONFIG, NODES, header, ros_env  # noqa: E402
+from _common import CONFIG, NODES, config_with, header, ros_env  # noqa: E402
 
 from dobc_ros.launcher import Launch  # noqa: E402
 
@@ -60,13 +58,6 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / CLK_TCK
 
 
-def rate_config(config: Path, rate: float, out: Path, trigger: str = "sample") -> Path:
-    """A copy of ``config`` with ``control_rate`` set to ``rate`` and ``realtime_trigger`` to ``trigger``."""
-    doc = yaml.safe_load(config.read_text())
-    doc["/**"]["ros__parameters"]["control_rate"] = float(rate)
-    doc["/**"]["ros__parameters"]["realtime_trigger"] = trigger
-    out.write_text(yaml.safe_dump(doc))
-    return out
 
 
 class DiagnosticsListener:
@@ -201,7 +192,7 @@ def main(argv: list[str] | None = None) -> int:
             for rep in range(a.repeats):
                 for rate in a.rates:
                     for trig, ex in [(t, e) for t in a.triggers for e in a.executors]:
-                        cfg = rate_config(a.config, rate, Path(tmp) / f"rate{rate:g}-{trig}.yaml", trig)
+                        cfg = config_with(a.config, Path(tmp) / f"rate{rate:g}-{trig}.yaml", control_rate=float(rate), realtime_trigger=trig)
                         r = run_once(cfg, a.duration, a.domain_id, ex, Path(tmp) / f"{rate:g}-{trig}-{ex}-{rep}", listener)
                         runs.setdefault((rate, f"{ex}, {trig}"), []).append(r)
                         p = r["diag"].get("plant_simulator", {})

@@ -23,25 +23,16 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _common import ROOT, header, ros_env  # noqa: E402
+from _common import ROOT, config_with, header, ros_env  # noqa: E402
 
 from dobc_ros.core.config import load_params_file, validate  # noqa: E402
 from dobc_ros.core.records import read_csv  # noqa: E402
 from dobc_ros.core.simulate import simulate  # noqa: E402
 
 DEFAULT_CONFIG = ROOT / "config" / "paper_sec5_working_realtime.yaml"
-
-
-def with_trigger(config: Path, trigger: str, out: Path) -> Path:
-    """A copy of ``config`` with ``realtime_trigger`` set for every node."""
-    doc = yaml.safe_load(config.read_text())
-    doc["/**"]["ros__parameters"]["realtime_trigger"] = trigger
-    out.write_text(yaml.safe_dump(doc))
-    return out
 
 
 def run_once(config: Path, duration: float, domain_id: int, workdir: Path) -> dict[str, Any]:
@@ -91,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
             for tr in a.triggers:
                 work = Path(tmp) / f"{tr}-{rep}"
                 work.mkdir()
-                run = run_once(with_trigger(a.config, tr, work / "config.yaml"), a.duration, a.domain_id, work)
+                run = run_once(config_with(a.config, work / "config.yaml", realtime_trigger=tr), a.duration, a.domain_id, work)
                 first.setdefault(tr, run)
                 f = figures(run, rate, a.transient)
                 results[tr].append(f)
