@@ -42,6 +42,7 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [f"{node} = {PACKAGE}.nodes.{node}:main" for node in NODES] + [
+            f"composed = {PACKAGE}.nodes.composed:main",
             "dobc-sim = dobc_ros.sim:main",
             "dobc-launch = dobc_ros.launcher:main",
             "dobc-compare = dobc_ros.compare:main",

@@ -11,6 +11,11 @@ Usage (each in its own process, same ``ROS_DOMAIN_ID``)::
 
     python bench/pingpong.py pong
     python bench/pingpong.py ping --count 3000 --warmup 300 --json rtt.json
+
+``both`` runs the two nodes in one process on one executor: the limit of a hop
+between composed nodes (``dobc-launch --composed``)::
+
+    python bench/pingpong.py both --count 3000 --json rtt.json
 """
 
 from __future__ import annotations
@@ -88,15 +93,18 @@ class Ping(Node):
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description="rclpy ping-pong round trip")
-    ap.add_argument("role", choices=("ping", "pong"))
+    ap.add_argument("role", choices=("ping", "pong", "both"))
     ap.add_argument("--count", type=int, default=3000)
     ap.add_argument("--warmup", type=int, default=300)
     ap.add_argument("--json", type=Path)
     a = ap.parse_args(argv)
     rclpy.init()
-    node: Node = Ping(a.count, a.warmup) if a.role == "ping" else Pong()
+    node: Node = Ping(a.count, a.warmup) if a.role in ("ping", "both") else Pong()
     ex = make_executor()
     ex.add_node(node)
+    partner = Pong() if a.role == "both" else None
+    if partner is not None:
+        ex.add_node(partner)
     try:
         if isinstance(node, Ping):
             spin_until(ex, node.done)
@@ -111,6 +119,8 @@ def main(argv: list[str] | None = None) -> int:
         pass
     finally:
         node.destroy_node()
+        if partner is not None:
+            partner.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
     return 0

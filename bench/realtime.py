@@ -16,7 +16,10 @@ listens to ``/diagnostics`` and keeps each node's newest status. Reported:
   measured window (``status: no command ...``, ``status: no state ...``, stale
   inputs; the log is rate-limited to one line per cause and second);
 * CPU per node: ``(utime + stime)`` from ``/proc/PID/stat`` over the run, in
-  percent of one core.
+  percent of one core (with ``--layouts composed``, the one process of all four).
+
+``--layouts processes composed``: one process per node (``dobc-launch``'s
+default), or the four nodes in one process (``dobc-launch --composed``).
 
 A rate "runs reliably" when no watchdog tripped after the start-up second and
 the misses stay under 0.5 %.
@@ -24,6 +27,7 @@ the misses stay under 0.5 %.
 Usage::
 
     python bench/realtime.py [--rates 200 500 1000] [--duration 10] [--repeats 5] [--executors single events] [--triggers sample timer]
+        [--layouts processes composed]
 """
 
 from __future__ import annotations
@@ -41,7 +45,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _common import CONFIG, NODES, config_with, header, ros_env  # noqa: E402
+from _common import CONFIG, config_with, header, ros_env  # noqa: E402
 
 from dobc_ros.launcher import Launch  # noqa: E402
 
@@ -95,7 +99,8 @@ class DiagnosticsListener:
 _STAMP = re.compile(r"\[(\d+\.\d+)\]")
 
 
-def run_once(config: Path, duration: float, domain_id: int, executor: str, logdir: Path, listener: DiagnosticsListener) -> dict[str, Any]:
+def run_once(config: Path, duration: float, domain_id: int, executor: str, logdir: Path, listener: DiagnosticsListener,
+             composed: bool = False) -> dict[str, Any]:
     """One real-time run.
 
     The measured window starts 2 s after the processes (imports, discovery, the
@@ -104,7 +109,7 @@ def run_once(config: Path, duration: float, domain_id: int, executor: str, logdi
     plant stop, and the plant waiting for its first command, are not trips).
     """
     listener.latest.clear()
-    launch = Launch(str(config), "realtime", duration, domain_id=domain_id, logdir=str(logdir))
+    launch = Launch(str(config), "realtime", duration, domain_id=domain_id, logdir=str(logdir), composed=composed)
     launch.env.update(ros_env(domain_id, executor))
     cpu0: dict[str, float] = {}
     cpu1: dict[str, float] = {}
@@ -115,23 +120,23 @@ def run_once(config: Path, duration: float, domain_id: int, executor: str, logdi
         listener.spin(3.0)  # start-up (imports, discovery): not measured
         diag0 = {name.rsplit("/", 1)[-1]: dict(vals) for name, vals in listener.latest.items()}
         window_start = time.time()
-        cpu0 = {n: cpu_seconds(launch.procs[n].pid) for n in NODES}
+        cpu0 = {n: cpu_seconds(p.pid) for n, p in launch.procs.items()}
         t_cpu0 = time.monotonic()
         end = time.monotonic() + duration + 60.0
-        while time.monotonic() < end and launch.procs["plant_simulator"].poll() is None:
+        while time.monotonic() < end and launch.procs[launch.plant].poll() is None:
             listener.spin(0.2)
-            cpu1 = {n: cpu_seconds(launch.procs[n].pid) for n in NODES}
+            cpu1 = {n: cpu_seconds(p.pid) for n, p in launch.procs.items()}
             t_cpu1 = time.monotonic()
-        code = launch.procs["plant_simulator"].poll()
+        code = launch.procs[launch.plant].poll()
     finally:
         launch.stop()
-    cpu = {n: 100.0 * (cpu1.get(n, 0.0) - cpu0.get(n, 0.0)) / max(t_cpu1 - t_cpu0, 1e-9) for n in NODES}
+    cpu = {n: 100.0 * (cpu1.get(n, 0.0) - cpu0.get(n, 0.0)) / max(t_cpu1 - t_cpu0, 1e-9) for n in cpu0}
     diag = {name.rsplit("/", 1)[-1]: vals for name, vals in listener.latest.items()}
-    plant_log = (logdir / "plant_simulator.log").read_text(errors="replace")
+    plant_log = (logdir / f"{launch.plant}.log").read_text(errors="replace")
     stop = next((float(m.group(1)) for line in plant_log.splitlines() if "stop_time reached" in line
                  for m in [_STAMP.search(line)] if m), float("inf"))
     trips = {}
-    for n in NODES:
+    for n in cpu0:
         log = (logdir / f"{n}.log").read_text(errors="replace")
         trips[n] = []
         for line in log.splitlines():
@@ -166,7 +171,7 @@ def summarise(rate: float, executor: str, runs: list[dict[str, Any]]) -> dict[st
             out[f"{n}.{k}"] = med([num(r["diag"].get(n, {}), k) for r in runs])
     for k in ("latency_p50_ms", "latency_p99_ms", "latency_max_ms"):
         out[f"latency.{k}"] = med([num(r["diag"].get("plant_simulator", {}), k) for r in runs])
-    for n in NODES:
+    for n in runs[0]["cpu"]:
         out[f"cpu.{n}"] = med([r["cpu"][n] for r in runs])
     out["trips"] = [sum(len(t) for t in r["trips"].values()) for r in runs]
     return out
@@ -181,6 +186,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--executors", nargs="+", default=["single", "events"], choices=["single", "events"])
     ap.add_argument("--triggers", nargs="+", default=["sample"], choices=["sample", "timer"],
                     help="realtime_trigger of the observer, controller and reference generator")
+    ap.add_argument("--layouts", nargs="+", default=["processes"], choices=["processes", "composed"])
     ap.add_argument("--domain-id", type=int, default=216)
     ap.add_argument("--json", type=Path)
     a = ap.parse_args(argv)
@@ -191,26 +197,27 @@ def main(argv: list[str] | None = None) -> int:
         with tempfile.TemporaryDirectory(prefix="dobc-bench-rt-") as tmp:
             for rep in range(a.repeats):
                 for rate in a.rates:
-                    for trig, ex in [(t, e) for t in a.triggers for e in a.executors]:
+                    for trig, ex, lay in [(t, e, y) for t in a.triggers for e in a.executors for y in a.layouts]:
                         cfg = config_with(a.config, Path(tmp) / f"rate{rate:g}-{trig}.yaml", control_rate=float(rate), realtime_trigger=trig)
-                        r = run_once(cfg, a.duration, a.domain_id, ex, Path(tmp) / f"{rate:g}-{trig}-{ex}-{rep}", listener)
-                        runs.setdefault((rate, f"{ex}, {trig}"), []).append(r)
+                        r = run_once(cfg, a.duration, a.domain_id, ex, Path(tmp) / f"{rate:g}-{trig}-{ex}-{lay}-{rep}", listener,
+                                     lay == "composed")
+                        runs.setdefault((rate, f"{ex}, {trig}, {lay}"), []).append(r)
                         p = r["diag"].get("plant_simulator", {})
-                        print(f"repeat {rep + 1} {rate:g} Hz {ex} {trig}: exit {r['code']}, plant ticks {p.get('ticks')} misses {p.get('deadline_misses')}, "
+                        print(f"repeat {rep + 1} {rate:g} Hz {ex} {trig} {lay}: exit {r['code']}, plant ticks {p.get('ticks')} misses {p.get('deadline_misses')}, "
                               f"latency p50/p99/max {p.get('latency_p50_ms')}/{p.get('latency_p99_ms')}/{p.get('latency_max_ms')} ms, "
                               f"trips {sum(len(t) for t in r['trips'].values())}, cpu " + " ".join(f"{v:.0f}%" for v in r["cpu"].values()), flush=True)
     finally:
         listener.close()
     rows = [summarise(rate, ex, rs) for (rate, ex), rs in runs.items()]
     short = {"plant_simulator": "plant", "disturbance_observer": "observer", "adaptive_fuzzy_controller": "controller"}
-    print("\n| rate [Hz] | executor, trigger | misses plant / obs / ctrl [%] | jitter p50 / p99 / max, plant [us] | latency p50 / p99 / max [ms] |"
-          " watchdog trips per run | CPU plant / obs / ctrl / ref [% of a core] |")
+    print("\n| rate [Hz] | executor, trigger, layout | misses plant / obs / ctrl [%] | jitter p50 / p99 / max, plant [us] | latency p50 / p99 / max [ms] |"
+          " watchdog trips per run | CPU plant / obs / ctrl / ref, or all four [% of a core] |")
     print("|---|---|---|---|---|---|---|")
     for r in rows:
         miss = " / ".join(f"{r[f'{n}.miss_pct']:.2f}" for n in short)
         jit = " / ".join(f"{r[f'plant_simulator.{k}']:.0f}" for k in ("jitter_p50_us", "jitter_p99_us", "jitter_max_us"))
         lat = " / ".join(f"{r[f'latency.{k}']:.3f}" for k in ("latency_p50_ms", "latency_p99_ms", "latency_max_ms"))
-        cpu = " / ".join(f"{r[f'cpu.{n}']:.0f}" for n in NODES)
+        cpu = " / ".join(f"{r[k]:.0f}" for k in r if k.startswith("cpu."))
         print(f"| {r['rate']:g} | {r['executor']} | {miss} | {jit} | {lat} | {r['trips']} | {cpu} |")
     if a.json:
         a.json.write_text(json.dumps(dict(rows=rows, runs={f"{k[0]:g}-{k[1]}": v for k, v in runs.items()}), indent=1, default=str))

@@ -1,5 +1,8 @@
 """``dobc-launch``: run the four nodes as separate OS processes, optionally record a bag and plot it.
 
+``--composed`` runs the four in one process instead (:mod:`dobc_ros.nodes.composed`):
+faster, but a fault of one node ends them all (and ``--respawn`` restarts all four).
+
 Layers: :func:`main` (argparse) -> :func:`command` (prints, returns the exit
 code) -> :class:`Launch` (raises :class:`LaunchError`).
 
@@ -34,6 +37,8 @@ EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_DIVERGED, EXIT_NODE_DIED, EXIT_INTERRUPTED
 #: the largest ROS_DOMAIN_ID the DDS port mapping allows (ROS 2 recommends 0..101)
 MAX_DOMAIN_ID = 232
 RECORDER = "recorder"
+#: the one process of ``--composed`` (:mod:`dobc_ros.nodes.composed`)
+COMPOSED = "composed"
 
 
 class LaunchError(DobcError):
@@ -65,16 +70,21 @@ class Launch:
         Allow DDS discovery beyond localhost (default: localhost only).
     respawn : bool
         Restart a node that dies instead of ending the run.
+    composed : bool
+        Run the four nodes in one process (:mod:`dobc_ros.nodes.composed`) instead of one process each.
     """
 
     def __init__(self, config: str, mode: str, duration: float, record: str | None = None,
                  domain_id: int | None = None, network: bool = False, respawn: bool = False,
-                 namespace: str = DEFAULT_NAMESPACE, logdir: str | None = None) -> None:
+                 namespace: str = DEFAULT_NAMESPACE, logdir: str | None = None, composed: bool = False) -> None:
         self.config = str(Path(config).resolve())
         self.mode = mode
         self.duration = duration
         self.record = record
         self.respawn = respawn
+        self.composed = composed
+        #: the process whose exit ends the run: the plant's, or the one process of all four
+        self.plant = COMPOSED if composed else "plant_simulator"
         self.namespace = namespace
         self.env = dict(os.environ)
         if not network:
@@ -124,21 +134,21 @@ class Launch:
             if Path(self.record).exists():
                 raise LaunchError(f"bag {self.record} exists already, not overwriting")
             self._spawn(RECORDER, [sys.executable, "-m", "msg_tools.cli", "bag", "record", "-o", self.record, "-a", "--timeout", "60"])
-        for name in self.entries:
+        for name in [COMPOSED] if self.composed else self.entries:
             self._spawn(name, self._cmd(name))
 
     def wait(self, timeout: float) -> int:
         """Supervise until the plant exits; returns the exit code of the run."""
         end = time.monotonic() + timeout
         while time.monotonic() < end:
-            plant = self.procs["plant_simulator"].poll()
+            plant = self.procs[self.plant].poll()
             if plant is not None and not (self.respawn and self.mode == "realtime" and plant not in (0, 1, 3)):
                 if plant not in (0, 1, 3):
-                    print(f"dobc-launch: plant_simulator died (code {plant}); ending the run", file=sys.stderr)
+                    print(f"dobc-launch: {self.plant} died (code {plant}); ending the run", file=sys.stderr)
                 return {0: EXIT_OK, 3: EXIT_DIVERGED}.get(plant, EXIT_NODE_DIED if plant != 1 else EXIT_ERROR)
             for name, p in list(self.procs.items()):
                 code = p.poll()
-                if code is None or (name == "plant_simulator" and plant is None):
+                if code is None or (name == self.plant and plant is None):
                     continue
                 if code == 1 and name != RECORDER:
                     raise LaunchError(f"{name} exited with code 1 (bad parameters?)" + self._log_tail(name))
@@ -186,7 +196,7 @@ def _post(cmd: list[str], env: dict[str, str]) -> None:
 
 def command(config: str, mode: str, duration: float, record: str | None = None, plots: str | None = None,
             csv: str | None = None, domain_id: int | None = None, network: bool = False, respawn: bool = False,
-            timeout: float | None = None, logdir: str | None = None) -> int:
+            timeout: float | None = None, logdir: str | None = None, composed: bool = False) -> int:
     """Run the node suite; print errors as one line; return the exit code."""
     try:
         if not duration > 0:
@@ -196,7 +206,7 @@ def command(config: str, mode: str, duration: float, record: str | None = None, 
         if (plots or csv) and not record:
             tmp = tempfile.mkdtemp(prefix="dobc-bag-")
             record = str(Path(tmp) / "bag")
-        launch = Launch(config, mode, duration, record, domain_id, network, respawn, logdir=logdir)
+        launch = Launch(config, mode, duration, record, domain_id, network, respawn, logdir=logdir, composed=composed)
         limit = timeout if timeout is not None else 60.0 + (30.0 if mode == "lockstep" else 2.0) * duration
         code = EXIT_INTERRUPTED
 
@@ -236,7 +246,7 @@ def _domain_id(text: str) -> int:
 
 
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="dobc-launch", description="Run the four dobc_ros nodes as separate processes.")
+    p = argparse.ArgumentParser(prog="dobc-launch", description="Run the four dobc_ros nodes as separate processes (or, with --composed, in one).")
     p.add_argument("--config", required=True, help="ROS 2 parameters YAML file")
     p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
     p.add_argument("--duration", type=float, default=25.0, help="simulated seconds (default 25)")
@@ -248,6 +258,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--respawn", action="store_true", help="restart a node that dies instead of ending the run")
     p.add_argument("--timeout", type=float, help="wall-clock limit [s] (default 60 + 30 x duration in lockstep)")
     p.add_argument("--log-dir", help="write each node's output to DIR/<node>.log")
+    p.add_argument("--composed", action="store_true",
+                   help="run the four nodes in one process (faster; no fault isolation between them)")
     return p
 
 
@@ -255,7 +267,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Console entry point."""
     a = parser().parse_args(argv)
     return command(a.config, a.mode, a.duration, a.record, a.plots, a.csv, a.domain_id, a.network, a.respawn,
-                   a.timeout, a.log_dir)
+                   a.timeout, a.log_dir, a.composed)
 
 
 if __name__ == "__main__":

@@ -33,13 +33,21 @@ def test_sim_speed_smoke(tmp_path):
 @pytest.mark.timeout(300)
 def test_lockstep_throughput_smoke():
     out = _run("lockstep_throughput.py", "--duration", "0.2", "--repeats", "1", "--pings", "50", "--domain-id", DOMAIN)
-    assert "| single |" in out and "| events |" in out
+    assert all(f"| {ex} {lay} |" in out for ex in ("single", "events") for lay in ("processes", "composed")), out
 
 
 @pytest.mark.timeout(300)
 def test_realtime_smoke():
-    out = _run("realtime.py", "--rates", "100", "--duration", "1", "--repeats", "1", "--triggers", "sample", "timer", "--domain-id", DOMAIN)
-    assert all(f"| 100 | {ex}, {trig} |" in out for ex in ("single", "events") for trig in ("sample", "timer")), out
+    out = _run("realtime.py", "--rates", "100", "--duration", "1", "--repeats", "1", "--triggers", "sample", "timer",
+               "--executors", "events", "--layouts", "processes", "composed", "--domain-id", DOMAIN)
+    assert all(f"| 100 | events, {trig}, {lay} |" in out for trig in ("sample", "timer") for lay in ("processes", "composed")), out
+
+
+@pytest.mark.timeout(300)
+def test_kill_stall_smoke(tmp_path):
+    out = _run("kill_stall.py", "--repeats", "1", "--before", "1", "--after", "2", "--restart-after", "1",
+               "--transports", "DEFAULT", "UDPv4", "--domain-id", DOMAIN, "--work", str(tmp_path))
+    assert "DEFAULT   median" in out and "UDPv4     median" in out, out
 
 
 @pytest.mark.timeout(300)

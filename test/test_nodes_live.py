@@ -56,6 +56,29 @@ def test_lockstep_matches_sampled_simulation(tmp_path):
     assert_allclose(data, sim.data, rtol=0, atol=1e-9)
 
 
+def test_composed_process_lockstep_matches_sampled_simulation(tmp_path):
+    """The four nodes in one process (``composed``, ``dobc-launch --composed``): the same run, and exit 0 at stop_time."""
+    import yaml
+
+    out = tmp_path / "lockstep.csv"
+    plant = tmp_path / "plant.yaml"
+    plant.write_text(yaml.safe_dump({"/dobc/plant_simulator": {"ros__parameters": {"stop_time": 1.0, "start_after_subscribers": 4}}}))
+    with Processes(logdir=tmp_path) as procs:
+        col = procs.start("collector", [sys.executable, str(ROOT / "test" / "collector.py"), str(out), "120"])
+        comp = procs.start("composed", [sys.executable, "-m", "dobc_ros.nodes.composed", "--ros-args", "-r", "__ns:=/dobc",
+                                        "--params-file", str(PAPER), "--params-file", str(plant)])
+        assert comp.wait(150) == 0, procs.log("composed")
+        col.wait(30)
+    log = procs.log("composed")
+    assert "[dobc.plant_simulator]: peers matched" in log and "[dobc.disturbance_observer]: estimate initialised" in log, log
+    cols, data = read_csv(out)
+    values, _ = validate(load_params_file(PAPER))
+    sim = simulate(values, "sampled", 1.0)
+    assert cols == sim.columns
+    assert data.shape == sim.data.shape == (1001, 18)
+    assert_allclose(data, sim.data, rtol=0, atol=1e-9)
+
+
 def _sampled_with_gain_change(values, steps, k_change, new):
     """dobc-sim's sampled loop (core/simulate.py) with a controller gain change applied at step k_change."""
     plant = build_plant(values)
@@ -191,7 +214,7 @@ def test_colcon_build_layout_and_executables_start(tmp_path):
     lib = tmp_path / "ws" / "install" / "dobc_ros" / "lib" / "dobc_ros"
     assert (tmp_path / "ws" / "install" / "dobc_ros" / "share" / "ament_index" / "resource_index" / "packages" / "dobc_ros").exists()
     assert (tmp_path / "ws" / "install" / "dobc_ros" / "share" / "dobc_ros" / "package.xml").exists()
-    for exe in (*NODES, "dobc-sim", "dobc-launch", "msg-tools"):
+    for exe in (*NODES, "composed", "dobc-sim", "dobc-launch", "msg-tools"):
         assert os.access(lib / exe, os.X_OK), exe
     # the installed executables run the installed package (what `ros2 run dobc_ros <name>` does)
     site = next((tmp_path / "ws" / "install" / "dobc_ros" / "lib").glob("python3*/site-packages"))
@@ -212,7 +235,8 @@ def test_colcon_build_layout_and_executables_start(tmp_path):
 REALTIME = ROOT / "config" / "paper_sec5_working_realtime.yaml"  # the default scenario at 200 Hz: see the head of that file
 
 
-def test_realtime_run_tracks_within_tolerance_of_sampled_simulation(tmp_path):
+@pytest.mark.parametrize("layout", ["processes", "composed"])
+def test_realtime_run_tracks_within_tolerance_of_sampled_simulation(tmp_path, layout):
     """Real time with the shipped real-time config (sample-driven nodes, the default): the loop completes, and its
     tracking error after the 2 s transient has an RMS within 1.5x + 0.01 of the sampled simulation's and a max
     inside 0.15 (half of Fig. 3's band). The two differ by the plant's late ticks (the input held over more than
@@ -226,16 +250,17 @@ def test_realtime_run_tracks_within_tolerance_of_sampled_simulation(tmp_path):
     out = tmp_path / "rt.csv"
     duration = 8.0
     p = subprocess.run([sys.executable, "-m", "dobc_ros.launcher", "--config", str(cfg), "--mode", "realtime", "--duration",
-                        str(duration), "--csv", str(out), "--log-dir", str(tmp_path / "logs")],
+                        str(duration), "--csv", str(out), "--log-dir", str(tmp_path / "logs"),
+                        *(["--composed"] if layout == "composed" else [])],
                        env=ros_env(fresh_domain_id()), capture_output=True, text=True, timeout=150)
     assert p.returncode == 0, p.stdout + p.stderr
     cols, rt = read_csv(out)
     span = rt[-1, 0] - rt[0, 0]  # wall time covered (real-time stamps are ROS time; the plant's time is locked to it)
-    plant_log = (tmp_path / "logs" / "plant_simulator.log").read_text()
+    plant_log = (tmp_path / "logs" / ("composed.log" if layout == "composed" else "plant_simulator.log")).read_text()
     reached = re.search(r"stop_time reached at t=([0-9.eE+-]+)", plant_log)
     assert reached and abs(float(reached.group(1)) - duration) < 1e-6, plant_log[-2000:]
     answered = len(rt) / (span * rate)  # samples with a state, a command and every output, per period
-    print(f"real time {rate:g} Hz: {100 * answered:.1f} % of the periods answered, load average {os.getloadavg()[0]:.1f}")
+    print(f"real time {rate:g} Hz, {layout}: {100 * answered:.1f} % of the periods answered, load average {os.getloadavg()[0]:.1f}")
     assert answered > 0.5, f"only {100 * answered:.0f} % of the periods have a command: the loop starved"
     sim = simulate(validate(load_params_file(cfg))[0], "sampled", duration)
     t_rt = rt[:, 0] - rt[0, 0]

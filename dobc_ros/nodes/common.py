@@ -20,7 +20,7 @@ import sys
 import threading
 import time
 from collections import deque
-from collections.abc import Callable, Container
+from collections.abc import Callable, Container, Sequence
 from typing import Any
 
 import numpy as np
@@ -172,22 +172,31 @@ class ChangeLog:
 class _Ages(dict):
     """Input ages by name (set by the nodes each tick), keeping the largest one seen of each in :attr:`largest`
     and, in :attr:`stale_since`, the wall time [s] of the tick that first saw an input older than :attr:`limit`
-    (the watchdog's threshold) until it is fresh again."""
+    (the watchdog's threshold) until it is fresh again. With it, :attr:`stale_seen` keeps the age [s] at that
+    tick and the time [s] since the previous tick that checked the input: the watchdog acted at its first
+    chance when ``age - limit <= gap``."""
 
     def __init__(self) -> None:
         super().__init__()
         self.largest: dict[str, float] = {}
         self.stale_since: dict[str, float] = {}
+        self.stale_seen: dict[str, tuple[float, float]] = {}
         self.limit: Callable[[], float] = lambda: float("inf")
+        self._checked: dict[str, float] = {}
 
     def __setitem__(self, name: str, age: float) -> None:
         super().__setitem__(name, age)
+        now = time.monotonic()
         if age > self.largest.get(name, -1.0):
             self.largest[name] = age
         if age > self.limit():
-            self.stale_since.setdefault(name, time.time())
+            if name not in self.stale_since:
+                self.stale_since[name] = time.time()
+                self.stale_seen[name] = (age, now - self._checked.get(name, -float("inf")))
         else:
             self.stale_since.pop(name, None)
+            self.stale_seen.pop(name, None)
+        self._checked[name] = now
 
 
 class LoopTiming:
@@ -229,6 +238,10 @@ class LoopTiming:
         for name in self.ages:
             since = getattr(self.ages, "stale_since", {}).get(name)
             out[f"stale_since_{name}"] = f"{since:.6f}" if since is not None else "-"
+            seen = getattr(self.ages, "stale_seen", {}).get(name)
+            if seen is not None:
+                out[f"stale_age_{name}_ms"] = f"{1e3 * seen[0]:.3f}"
+                out[f"stale_check_gap_{name}_ms"] = f"{1e3 * seen[1]:.3f}"
         return out
 
 
@@ -505,15 +518,29 @@ def run_node(factory: Callable[[], DobcNode], args: list[str] | None = None) -> 
 
     Returns the exit code: 0 finished or interrupted, 1 bad parameters, 3 diverged, 70 internal error.
     """
+    return run_nodes([factory], args)
+
+
+def run_nodes(factories: Sequence[Callable[[], DobcNode]], args: list[str] | None = None) -> int:
+    """Create the nodes in one process and spin them on one executor until one of them finishes.
+
+    One factory is one node's process (``ros2 run dobc_ros <node>``); several are
+    the composed process (:mod:`dobc_ros.nodes.composed`). The exit codes are
+    those of :func:`run_node`; with several nodes, the code of the first to finish.
+    """
     rclpy.init(args=args)
-    node: DobcNode | None = None
+    nodes: list[DobcNode] = []
     code = 0
     try:
-        node = factory()
+        for factory in factories:
+            nodes.append(factory())
         executor = make_executor()
-        executor.add_node(node)
-        spin_until(executor, node.finished)
-        code = node.finished.result() or 0 if node.finished.done() else 0
+        first: Future = Future()
+        for node in nodes:
+            executor.add_node(node)
+            node.finished.add_done_callback(lambda f: first.done() or first.set_result(f.result()))
+        spin_until(executor, first)
+        code = first.result() or 0 if first.done() else 0
     except (ConfigError, InvalidParameterValueException, InvalidParameterTypeException) as exc:
         print(f"error: {exc}", file=sys.stderr)
         code = 1
@@ -525,7 +552,7 @@ def run_node(factory: Callable[[], DobcNode], args: list[str] | None = None) -> 
         traceback.print_exc()
         code = EXIT_SOFTWARE
     finally:
-        if node is not None:
+        for node in nodes:
             try:
                 node.publish_diagnostics(final=True)
             except Exception:  # noqa: BLE001 - the context may already be invalid at shutdown

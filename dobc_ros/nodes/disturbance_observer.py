@@ -50,6 +50,9 @@ class DisturbanceObserverNode(DobcNode):
         self.last_msg: JointState | None = None
         self.latest_state: tuple[int, np.ndarray, float] | None = None
         self.latest_drive: tuple[int, np.ndarray, float] | None = None
+        #: the estimate held while no drive comes (published as is: re-deriving it from zhat + K x_n each sample
+        #: would let it drift by rounding)
+        self.held: np.ndarray | None = None
         self.timing = LoopTiming(self.T)
         if not self.lockstep:
             self.create_timer(self.T, self.realtime_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -63,15 +66,19 @@ class DisturbanceObserverNode(DobcNode):
                                    f"Dhat = {self.obs.estimate(x).tolist()}")
         else:
             if drive is None:
-                self.obs.hold(x, self.obs.estimate(self.prev[1]))
+                if self.held is None:
+                    self.held = self.obs.estimate(self.prev[1])
+                self.obs.hold(x, self.held)
             else:
+                self.held = None
                 periods = max(1, int(round((s - self.prev[0]) / self.T_ns))) if not self.lockstep else 1
                 self.obs.update(self.prev[1], x, drive, periods)
         changes = self.take_parameter_changes()
         if "observer_gain" in changes:
             self.obs.set_gain(observer_gain(self.values), x)  # Dhat stays continuous
         self.prev = (s, x)
-        self.last_msg = to_msg(JointState(), self.obs.estimate(x), self.dhat_labels, s)
+        dhat = self.held if self.held is not None else self.obs.estimate(x)
+        self.last_msg = to_msg(JointState(), dhat, self.dhat_labels, s)
         self.pub.publish(self.last_msg)
 
     # ------------------------------------------------------------ inputs

@@ -76,7 +76,8 @@ class PlantSimulator(DobcNode):
             self._t0_wall = time.monotonic()
             self.started = False  # real time too starts once its peers are matched, so t = 0 is not spent open loop
             self._ready_since = None
-            self.create_timer(self.T, self.realtime_tick, clock=self._wall)
+            self.early_ticks = 0
+            self._tick_timer = self.create_timer(self.T, self.realtime_tick, clock=self._wall)
 
     # ------------------------------------------------------------ shared
     def stamp(self) -> int:
@@ -119,7 +120,8 @@ class PlantSimulator(DobcNode):
         applied = to_msg(JointState(), u, self.u_labels, self.stamp())
         if self.stop_k is not None and self.k >= self.stop_k:
             self.pub_applied.publish(applied)
-            self.get_logger().info(f"stop_time reached at t={self.k * self.T:.6g} s after {self.k} steps")
+            self.get_logger().info(f"stop_time reached at t={self.k * self.T:.6g} s after {self.k} steps"
+                                   + ("" if self.lockstep else f" ({self.timing.ticks} ticks, {self.early_ticks} early ticks held)"))
             self.exit_code = 0
             self.finish(0)
             return
@@ -200,9 +202,17 @@ class PlantSimulator(DobcNode):
             if now - self._ready_since < START_SETTLE:
                 return
             self.started = True
-            self.get_logger().info("peers matched: starting the real-time run")
-            self.t0_ns, self._t0_wall = self.get_clock().now().nanoseconds, time.monotonic()
+            late = self.set_time_origin()
+            self.get_logger().info(f"peers matched: starting the real-time run (t = 0 at this tick's schedule, {1e3 * late:.3f} ms ago)")
             self.publish_state()
+            return
+        due = int((time.monotonic() - self._t0_wall) / self.T)  # whole periods since t0 by the wall clock
+        if due <= self.k:
+            # a tick before sample k + 1 is due: after a late tick (which advanced every elapsed period) the
+            # timer fires its missed calls back to back; advancing on them stamped samples ahead of the wall
+            # clock (by up to 5.7 ms at 200 Hz, measured). Held and counted; the next due tick advances.
+            self.early_ticks += 1
+            self.diag_values["early_ticks"] = str(self.early_ticks)
             return
         self.timing.tick()
         limit = self.stale_limit
@@ -216,8 +226,22 @@ class PlantSimulator(DobcNode):
         else:
             v = cmd[1]
             self.set_status(DiagnosticStatus.OK, "ok")
-        due = int((time.monotonic() - self._t0_wall) / self.T)  # whole periods since t0 by the wall clock: stamps never lead it
-        self.step(v, min(max(1, due - self.k), MAX_CATCH_UP))
+        self.step(v, min(due - self.k, MAX_CATCH_UP))
+
+    def set_time_origin(self) -> float:
+        """t = 0 (real time): the scheduled time of the current timer tick, in ROS time and on the steady clock.
+
+        Not the moment the tick ran: it may run late, and with that lateness in the origin every later tick
+        that is less late would find fewer whole periods elapsed than it advances, and stamps would lead
+        the wall clock by up to a period. Ticks run at or after their schedule, so from the schedule's origin
+        ``t0 + k T`` stays at or behind the time the sample is published. Returns how late the tick ran [s].
+        """
+        ros_now, mono_now = self.get_clock().now().nanoseconds, time.monotonic()
+        until = self._tick_timer.time_until_next_call()
+        late = min(max(self.T - until * 1e-9, 0.0), self.T) if until is not None else 0.0
+        self._t0_wall = mono_now - late
+        self.t0_ns = ros_now - int(round(late * 1e9))
+        return late
 
     def publish_diagnostics(self, final: bool = False) -> None:
         """/diagnostics with the sense-to-actuate latency (state stamp -> command received) of real time."""
