@@ -27,7 +27,9 @@ import os
 import signal
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -39,7 +41,7 @@ def talker(rate: float, out: Path) -> None:
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
 
-    from dobc_ros.nodes.common import LOOP_QOS, make_executor, spin_until
+    from dobc_ros.nodes.common import LOOP_QOS
     from msg_tools.convert import state_labels, to_msg
 
     labels = state_labels(2, 2)
@@ -60,17 +62,7 @@ def talker(rate: float, out: Path) -> None:
             print("talker started", flush=True)
 
     node.create_timer(1.0 / rate, tick)
-    ex = make_executor()
-    ex.add_node(node)
-    try:
-        spin_until(ex, rclpy.task.Future())
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        out.write_text(json.dumps({"ticks": ticks, "answers": answers[0]}))
-        node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    spin_until_interrupted(node, lambda: out.write_text(json.dumps({"ticks": ticks, "answers": answers[0]})))
 
 
 def peer(out: Path | None) -> None:
@@ -78,7 +70,7 @@ def peer(out: Path | None) -> None:
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
 
-    from dobc_ros.nodes.common import LOOP_QOS, make_executor, spin_until
+    from dobc_ros.nodes.common import LOOP_QOS
 
     rclpy.init()
     node = Node("peer")
@@ -90,6 +82,15 @@ def peer(out: Path | None) -> None:
         pub.publish(msg)
 
     node.create_subscription(JointState, "a", on_a, LOOP_QOS)
+    spin_until_interrupted(node, lambda: out is not None and out.write_text(json.dumps({"got": got})))
+
+
+def spin_until_interrupted(node: Any, at_exit: Callable[[], object]) -> None:
+    """Spin ``node`` until SIGINT; then ``at_exit()`` and shut down."""
+    import rclpy
+
+    from dobc_ros.nodes.common import make_executor, spin_until
+
     ex = make_executor()
     ex.add_node(node)
     try:
@@ -97,8 +98,7 @@ def peer(out: Path | None) -> None:
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         pass
     finally:
-        if out is not None:
-            out.write_text(json.dumps({"got": got}))
+        at_exit()
         node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()

@@ -7,7 +7,9 @@ node's busy time) that fall inside each function, largest first.
 
 Usage::
 
-    python bench/profile_nodes.py --mode realtime --rate 1000 --executor events [--seconds 5] [--out DIR]
+    python bench/profile_nodes.py --mode realtime --rate 1000 --executor events [--seconds 5] [--out DIR] [--composed]
+
+``--composed`` profiles the one process of all four nodes (``dobc-launch --composed``).
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _common import CONFIG, NODES, config_with, header, ros_env  # noqa: E402
 
-from dobc_ros.launcher import Launch  # noqa: E402
+from dobc_ros.launcher import COMPOSED, Launch  # noqa: E402
 
 
 def summarise(raw: Path, top: int) -> list[str]:
@@ -56,6 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--top", type=int, default=25)
     ap.add_argument("--domain-id", type=int, default=218)
     ap.add_argument("--out", type=Path, help="keep the raw py-spy files here")
+    ap.add_argument("--composed", action="store_true", help="the four nodes in one process")
     a = ap.parse_args(argv)
     header(f"profile_nodes: {a.mode}, rate {a.rate or 'as configured'}, executor {a.executor}, {a.seconds:g} s of samples")
     pyspy = shutil.which("py-spy") or str(Path(sys.executable).parent / "py-spy")
@@ -66,19 +69,21 @@ def main(argv: list[str] | None = None) -> int:
         out = a.out or Path(tmp)
         out.mkdir(parents=True, exist_ok=True)
         config = config_with(a.config, Path(tmp) / "rate.yaml", control_rate=float(a.rate), realtime_trigger="sample") if a.rate else a.config
-        launch = Launch(str(config), a.mode, a.settle + a.seconds + 60.0, domain_id=a.domain_id, logdir=str(out))
+        launch = Launch(str(config), a.mode, a.settle + a.seconds + 60.0, domain_id=a.domain_id, logdir=str(out),
+                        composed=a.composed)
+        names = [COMPOSED] if a.composed else list(NODES)
         launch.env.update(ros_env(a.domain_id, a.executor))
         try:
             launch.start()
             time.sleep(a.settle)
             spies = [subprocess.Popen([pyspy, "record", "--pid", str(launch.procs[n].pid), "-d", str(int(a.seconds)), "-r", "250",
                                        "-f", "raw", "-o", str(out / f"{n}.raw"), "--nonblocking"],
-                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for n in NODES]
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for n in names]
             for s in spies:
                 s.wait(a.seconds + 60)
         finally:
             launch.stop()
-        for n in NODES:
+        for n in names:
             raw = out / f"{n}.raw"
             print("\n".join(summarise(raw, a.top)) if raw.exists() else f"{n}: no samples (py-spy could not attach)")
     return 0

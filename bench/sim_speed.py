@@ -6,6 +6,8 @@ scenario at 1 kHz:
 
 * ``dobc-sim`` in process (:func:`dobc_ros.core.simulate.simulate`) and as the
   command line (start-up, YAML, CSV writing included);
+* with numba installed, the same with ``engine="numba"`` (:mod:`dobc_ros.core.compiled`), in process and
+  as ``dobc-sim --engine numba``;
 * optionally the same code at another checkout (``--baseline-tree``, e.g. the
   commit before an optimisation), timed in a subprocess;
 * ``bench/plain_loop.py``: a straightforward numpy loop, ``solve_ivp`` (RK45,
@@ -64,13 +66,13 @@ def tree_run(tree: Path, config: Path, duration: float, out: Path) -> tuple[floa
     return float(p.stdout.strip().splitlines()[-1]), np.load(out)
 
 
-def cli_run(config: Path, duration: float, out: Path) -> tuple[float, np.ndarray]:
+def cli_run(config: Path, duration: float, out: Path, engine: str = "python") -> tuple[float, np.ndarray]:
     """``dobc-sim --mode sampled`` as a command, timed (the process only); returns (seconds, CSV data)."""
     from dobc_ros.core.records import read_csv
 
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-m", "dobc_ros.sim", "--config", str(config), "--mode", "sampled", "--duration",
-                    str(duration), "-o", str(out), "-q"], check=True, cwd=ROOT)
+                    str(duration), "-o", str(out), "-q", "--engine", engine], check=True, cwd=ROOT)
     return time.perf_counter() - t0, read_csv(out)[1]
 
 
@@ -94,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
     values, _ = validate(load_params_file(a.config))
     D = a.duration
     have = {}
-    for mod in ("scipy", "control"):
+    for mod in ("scipy", "control", "numba"):
         try:
             __import__(mod)  # imported before timing: python-control's import takes seconds
             have[mod] = True
@@ -125,6 +127,12 @@ def main(argv: list[str] | None = None) -> int:
         "dobc-sim simulate()": lambda: timed(lambda: simulate(values, "sampled", D).data),
         "dobc-sim CLI (whole process)": lambda: cli_run(a.config, D, a.workdir / "cli.csv"),
     }
+    if have["numba"]:
+        # compiled once here, outside the timing (numba caches the kernel on disk for later processes too)
+        t_jit, _ = timed(lambda: simulate(values, "sampled", min(D, 0.01), engine="numba"))
+        print(f"numba: first call (compile or load from cache) {t_jit:.2f} s")
+        peers["dobc-sim simulate(engine=numba)"] = lambda: timed(lambda: simulate(values, "sampled", D, engine="numba").data)
+        peers["dobc-sim CLI --engine numba (whole process)"] = lambda: cli_run(a.config, D, a.workdir / "cli_nb.csv", "numba")
     if a.baseline_tree:
         peers["baseline tree simulate()"] = lambda: tree_run(a.baseline_tree, a.config, D, a.workdir / "base.npy")
     peers["plain numpy loop"] = lambda: timed(lambda: plain_loop.run_numpy(values, D))

@@ -19,7 +19,7 @@ from pathlib import Path
 from .core.config import load_params_file, validate
 from .core.errors import DobcError, error_line
 from .core.records import write_csv
-from .core.simulate import MODES, simulate
+from .core.simulate import ENGINES, MODES, simulate
 
 EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_DIVERGED = 0, 1, 2, 3
 
@@ -35,11 +35,14 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--output", "-o", default="run.csv", help="CSV output path (default run.csv)")
     p.add_argument("--plots", metavar="DIR", help="write Figures 1-6 and metrics.md into DIR")
     p.add_argument("--quiet", "-q", action="store_true", help="print nothing on success")
+    p.add_argument("--engine", choices=ENGINES, default="python",
+                   help="numba: the sampled loop compiled (needs numba; falls back to python where it does not cover "
+                        "the configuration, and says so)")
     return p
 
 
 def command(config: str, mode: str, duration: float, output: str, step: float | None = None,
-            rate: float | None = None, plots: str | None = None, quiet: bool = False) -> int:
+            rate: float | None = None, plots: str | None = None, quiet: bool = False, engine: str = "python") -> int:
     """Run one simulation; print errors as one line; return the exit code."""
     try:
         if not duration > 0:
@@ -52,7 +55,9 @@ def command(config: str, mode: str, duration: float, output: str, step: float | 
         values, warnings = validate(params)
         for w in warnings:
             print(f"warning: {w}", file=sys.stderr)
-        result = simulate(values, mode, duration)
+        result = simulate(values, mode, duration, engine)
+        if result.engine.startswith("python ("):
+            print(f"note: engine {result.engine}", file=sys.stderr)
         write_csv(output, result.columns, result.data)
         if plots:
             import numpy as np
@@ -78,7 +83,7 @@ def command(config: str, mode: str, duration: float, output: str, step: float | 
 def main(argv: Sequence[str] | None = None) -> int:
     """Console entry point."""
     a = parser().parse_args(argv)
-    return command(a.config, a.mode, a.duration, a.output, a.step, a.rate, a.plots, a.quiet)
+    return command(a.config, a.mode, a.duration, a.output, a.step, a.rate, a.plots, a.quiet, a.engine)
 
 
 if __name__ == "__main__":

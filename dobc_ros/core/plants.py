@@ -184,10 +184,8 @@ class Chen2014Plant(Plant):
     def F(self, x: Array) -> Array:
         """Known drift of eq. (52), shape (2,)."""
         try:
-            x11, x12, x21, x22 = x.tolist()
-            return np.array([(1.0 + x11**2) * x21 + x12 * math.exp(-0.5 * x22),
-                             math.sin(x11 * x22) + x21 * x12**2])
-        except (OverflowError, ValueError, AttributeError):  # overflow / sin(inf) / not an ndarray
+            return np.array(eq52_F(*x.tolist()))
+        except (OverflowError, ValueError, AttributeError, TypeError):  # overflow / sin(inf) / not an ndarray
             return self.F_array(x)
 
     def F_array(self, x: Array) -> Array:
@@ -201,11 +199,9 @@ class Chen2014Plant(Plant):
     def G(self, x: Array) -> Array:
         """Known input gain of eq. (52), shape (2, 2); singular on a set of states."""
         try:
-            x11, x12, x21, x22 = x.tolist()
-            a, b = x12 * x22, x11 * x22
-            return np.array([[-1.0 + math.cos(a) + math.sin(b), 1.0],
-                             [1.0 - math.exp(a), 1.0 - a * math.exp(-x11 * x21)]])
-        except (OverflowError, ValueError, AttributeError):
+            g11, g12, g21, g22 = eq52_G(*x.tolist())
+            return np.array([[g11, g12], [g21, g22]])
+        except (OverflowError, ValueError, AttributeError, TypeError):
             return self.G_array(x)
 
     def G_array(self, x: Array) -> Array:
@@ -243,22 +239,41 @@ class Chen2014Plant(Plant):
         """Eq. (52) on Python floats, fused: ``F + G u + (c dF + c_d d)`` term by term as :meth:`Plant.dynamics`."""
         x11, x12, x21, x22 = x
         u1, u2 = u
-        sin, exp = math.sin, math.exp
-        a, b = x12 * x22, x11 * x22
-        sb = sin(b)
-        F1 = (1.0 + x11**2) * x21 + x12 * exp(-0.5 * x22)
-        F2 = sb + x21 * x12**2
-        G11 = -1.0 + math.cos(a) + sb
-        G21 = 1.0 - exp(a)
-        G22 = 1.0 - a * exp(-x11 * x21)
-        dF1 = 0.2 * sin(0.1 * x11 * x21) + 0.3 * sin(0.2 * x12 * x22)
-        dF2 = 0.2 * sin(0.1 * x12 * x21) + 0.3 * sin(0.2 * x11 * x22)
-        ts = self.disturbance_frequency_scale * t
-        d1 = 0.2 * sin(0.5 * x11 * x22) + 0.3 * sin(0.2 * math.sqrt(ts) * x12 * x21)
-        d2 = 0.3 * sin(0.25 * x12 * x21) + 0.2 * sin(0.2 * math.sqrt(ts + 1.0) * x11 * x22)
-        ug, dg = self.uncertainty_gain, self.disturbance_gain
-        return [x21, x22, F1 + (G11 * u1 + u2) + (ug * dF1 + dg * d1),
-                F2 + (G21 * u1 + G22 * u2) + (ug * dF2 + dg * d2)]
+        return list(eq52_dynamics(t, x11, x12, x21, x22, u1, u2, self.uncertainty_gain, self.disturbance_gain,
+                                  self.disturbance_frequency_scale))
+
+
+# Eq. (52) on floats: the one copy of the formulas that the float paths of Chen2014Plant call and that
+# dobc_ros.core.compiled compiles (numba) unchanged; only ``math`` on floats, tuples out.
+
+def eq52_F(x11: float, x12: float, x21: float, x22: float) -> tuple[float, float]:
+    """Known drift ``F(x)`` of eq. (52)."""
+    return ((1.0 + x11**2) * x21 + x12 * math.exp(-0.5 * x22), math.sin(x11 * x22) + x21 * x12**2)
+
+
+def eq52_G(x11: float, x12: float, x21: float, x22: float) -> tuple[float, float, float, float]:
+    """Known input gain ``G(x)`` of eq. (52), row-major ``(G11, G12, G21, G22)``."""
+    a, b = x12 * x22, x11 * x22
+    return (-1.0 + math.cos(a) + math.sin(b), 1.0, 1.0 - math.exp(a), 1.0 - a * math.exp(-x11 * x21))
+
+
+def eq52_dynamics(t: float, x11: float, x12: float, x21: float, x22: float, u1: float, u2: float,
+                  ug: float, dg: float, s: float) -> tuple[float, float, float, float]:
+    """State derivative of eq. (52): ``[x21, x22, F + G u + (ug dF + dg d(x, s t))]``."""
+    a, b = x12 * x22, x11 * x22
+    sb = math.sin(b)
+    F1 = (1.0 + x11**2) * x21 + x12 * math.exp(-0.5 * x22)
+    F2 = sb + x21 * x12**2
+    G11 = -1.0 + math.cos(a) + sb
+    G21 = 1.0 - math.exp(a)
+    G22 = 1.0 - a * math.exp(-x11 * x21)
+    dF1 = 0.2 * math.sin(0.1 * x11 * x21) + 0.3 * math.sin(0.2 * x12 * x22)
+    dF2 = 0.2 * math.sin(0.1 * x12 * x21) + 0.3 * math.sin(0.2 * x11 * x22)
+    ts = s * t
+    d1 = 0.2 * math.sin(0.5 * x11 * x22) + 0.3 * math.sin(0.2 * math.sqrt(ts) * x12 * x21)
+    d2 = 0.3 * math.sin(0.25 * x12 * x21) + 0.2 * math.sin(0.2 * math.sqrt(ts + 1.0) * x11 * x22)
+    return (x21, x22, F1 + (G11 * u1 + u2) + (ug * dF1 + dg * d1),
+            F2 + (G21 * u1 + G22 * u2) + (ug * dF2 + dg * d2))
 
 
 BUILTIN_PLANTS: dict[str, Callable[..., Plant]] = {

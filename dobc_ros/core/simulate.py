@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from .build import build_controller, build_observer, build_plant, build_reference, period
 from .controller import AdaptiveFuzzyController, ControlOutput
-from .errors import DivergenceError, SingularGainError
+from .errors import ConfigError, DivergenceError, SingularGainError
 from .integrate import rk4_step
 from .observer import DisturbanceObserver
 from .records import columns_of
@@ -31,6 +31,8 @@ from .step import PlantStepper, build_plant_stepper, state_labels
 
 Array = NDArray[np.float64]
 MODES = ("continuous", "sampled")
+#: ``python``: the loop of this module; ``numba``: :mod:`dobc_ros.core.compiled` (sampled mode, optional numba)
+ENGINES = ("python", "numba")
 
 #: samples of the reference evaluated at once by the sampled loop (references with a ``table`` method)
 REFERENCE_BLOCK = 1000
@@ -58,12 +60,16 @@ class SimResult:
         Why the run stopped early, if it did.
     values : dict
         The parameters used.
+    engine : str
+        What computed it: ``python``, ``numba`` or ``numba to sample k, then python``, or
+        ``python (numba does not cover ...)``.
     """
 
     columns: list[str]
     data: Array
     divergence: DivergenceError | None = None
     values: dict[str, Any] = field(default_factory=dict)
+    engine: str = "python"
 
     def column(self, prefix: str) -> Array:
         """All columns ``prefix_1..prefix_m`` (or the single column ``prefix``), shape (samples, k)."""
@@ -86,7 +92,7 @@ def _drive_input(obs: DisturbanceObserver, out: ControlOutput) -> Array:
     return out.ur if obs.drive == "virtual_control" else out.v
 
 
-def simulate(values: Mapping[str, Any], mode: str, duration: float) -> SimResult:
+def simulate(values: Mapping[str, Any], mode: str, duration: float, engine: str = "python") -> SimResult:
     """Run the closed loop for ``duration`` seconds.
 
     Parameters
@@ -96,6 +102,14 @@ def simulate(values: Mapping[str, Any], mode: str, duration: float) -> SimResult
     mode : {"continuous", "sampled"}
     duration : float
         Simulated time [s].
+    engine : {"python", "numba"}
+        ``numba`` (sampled mode only) runs the loop compiled where :mod:`dobc_ros.core.compiled`
+        covers it and in Python from where it hands over (the result says which in ``engine``).
+
+    Raises
+    ------
+    ConfigError
+        ``engine="numba"`` in continuous mode or without numba installed.
 
     Returns
     -------
@@ -104,6 +118,15 @@ def simulate(values: Mapping[str, Any], mode: str, duration: float) -> SimResult
     """
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}")
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {ENGINES}")
+    if engine == "numba":
+        from . import compiled
+
+        if mode != "sampled":
+            raise ConfigError("engine numba runs the sampled mode only")
+        if not compiled.available():
+            raise ConfigError("engine numba needs numba (pip install numba, or the 'fast' extra)")
     n, m = int(values["n"]), int(values["m"])
     T = period(values)
     steps = int(round(duration / T))
@@ -116,14 +139,28 @@ def simulate(values: Mapping[str, Any], mode: str, duration: float) -> SimResult
     labels = state_labels(n, m)
     rows: list[list[float]] = []
     divergence: DivergenceError | None = None
-    run = _run_sampled if mode == "sampled" else _run_continuous
+    width = len(csv_columns(n, m))
+    head: Array = np.empty((0, width))
+    used = engine
+    k0 = 0
+    if engine == "numba":
+        why = compiled.unsupported(stepper, obs, ctrl, ref)
+        if why is None:
+            head, k0, x = compiled.run(steps, T, x, stepper, obs, ctrl, ref)
+            used = "numba" if k0 > steps else f"numba to sample {k0}, then python"
+        else:
+            used = f"python (numba does not cover {why})"
     try:
         with np.errstate(all="ignore"):  # divergence is detected and reported, not warned about
-            run(rows, steps, T, n, x, stepper, obs, ctrl, ref, labels)
+            if mode == "sampled":
+                if k0 <= steps:
+                    _run_sampled(rows, steps, T, n, x, stepper, obs, ctrl, ref, labels, k0)
+            else:
+                _run_continuous(rows, steps, T, n, x, stepper, obs, ctrl, ref, labels)
     except DivergenceError as exc:
         divergence = exc
-    return SimResult(csv_columns(n, m), np.array(rows).reshape(len(rows), len(csv_columns(n, m))),
-                     divergence, dict(values))
+    data = np.array(rows).reshape(len(rows), width)
+    return SimResult(csv_columns(n, m), np.concatenate((head, data)) if len(head) else data, divergence, dict(values), used)
 
 
 def _law(ctrl: AdaptiveFuzzyController, t: float, x: Array, Yd: Array, dhat: Array, W: Array | None = None) -> ControlOutput:
@@ -134,18 +171,19 @@ def _law(ctrl: AdaptiveFuzzyController, t: float, x: Array, Yd: Array, dhat: Arr
 
 
 def _run_sampled(rows: list[list[float]], steps: int, T: float, n: int, x: Array, stepper: PlantStepper,
-                 obs: DisturbanceObserver, ctrl: AdaptiveFuzzyController, ref: Any, labels: list[str]) -> None:
+                 obs: DisturbanceObserver, ctrl: AdaptiveFuzzyController, ref: Any, labels: list[str], k0: int = 0) -> None:
+    """Samples ``k0..steps`` (``k0 > 0``: from the state where the compiled loop handed over)."""
     apply, advance, check = stepper.apply, stepper.advance, stepper.check
     estimate, update_observer, update_weights = obs.estimate, obs.update, ctrl.update_weights
     append = rows.append
     table = getattr(ref, "table", None)  # a reference that can be evaluated on the time grid in blocks
     block: Array = np.empty(0)
-    for k in range(steps + 1):
+    for k in range(k0, steps + 1):
         t = k * T
         if table is not None:
             j = k % REFERENCE_BLOCK
-            if j == 0:
-                block = table(np.arange(k, min(k + REFERENCE_BLOCK, steps + 1)) * T, n)
+            if j == 0 or k == k0:  # the block that holds sample k (the same one however the run began)
+                block = table(np.arange(k - j, min(k - j + REFERENCE_BLOCK, steps + 1)) * T, n)
             Yd = block[j]
         else:
             Yd = ref(t, n)

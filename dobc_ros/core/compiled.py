@@ -1,0 +1,247 @@
+"""The sampled loop compiled with numba (optional): ``dobc-sim --engine numba``.
+
+The same sample as :func:`dobc_ros.core.simulate._run_sampled` (the module
+docstring of :mod:`dobc_ros.core.step` lists it), for the configurations it
+covers, as one compiled function over the whole run:
+
+* the built-in eq. (52) plant (:class:`~dobc_ros.core.plants.Chen2014Plant`, any
+  uncertainty / disturbance gains and frequency scale): its formulas are the
+  module-level :func:`~dobc_ros.core.plants.eq52_dynamics`, :func:`~dobc_ros.core.plants.eq52_F`
+  and :func:`~dobc_ros.core.plants.eq52_G`, compiled unchanged, not a copy;
+* the Section 5 controller and the computed-torque baseline (eq. 41, 48), with
+  or without observer and fuzzy terms; the fuzzy system's diagonal rule layout;
+  a diagonal adaptation gain ``Lambda`` (eq. 51 by its exact ZOH, element-wise);
+* a diagonal observer gain ``K`` (eqs. 46-47 by the exact ZOH of
+  :meth:`~dobc_ros.core.observer.DisturbanceObserver.update`), either drive;
+* a reference with a ``table`` (evaluated on the time grid with numpy first).
+
+The rest of the loop (the law, the weight and observer updates, saturation, RK4)
+is written out here a second time, operation for operation in the order of the
+numpy code, and held equal to it by ``test/test_core_compiled.py`` (every
+shipped configuration, 1e-9; measured equal to rounding). Whatever the kernel
+cannot do exactly as the Python loop does, it hands back: a sample where
+eq. (41)'s 2 x 2 closed form is not used (an ill-conditioned ``G G^T + delta I``),
+a non-finite value, or a state whose ``sum |x_i|`` passes ``divergence_bound``
+ends the kernel before that sample, and the Python loop runs the rest of the run
+from the kernel's state (so divergence is reported by the same code, with the
+same message). A configuration it does not cover runs in Python entirely
+(:func:`unsupported` says why).
+
+numba is not a dependency of dobc_ros: ``pip install numba`` (the ``fast``
+extra). The first run compiles the kernel (a few seconds) and caches it next to
+this file (or in ``NUMBA_CACHE_DIR``); later runs load it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .controller import CLOSED_FORM_CONDITION
+from .plants import Chen2014Plant, eq52_dynamics, eq52_F, eq52_G
+
+Array = NDArray[np.float64]
+
+#: why the kernel stopped: the run is complete / the Python loop must run the sample it stopped at
+DONE, HANDOVER = 0, 1
+
+def available() -> bool:
+    """Whether numba is installed (the kernel is compiled)."""
+    return numba is not None
+
+
+def unsupported(stepper: Any, obs: Any, ctrl: Any, ref: Any) -> str | None:
+    """Why this loop cannot run compiled, or ``None`` if it can."""
+    plant = stepper.plant
+    if type(plant) is not Chen2014Plant or plant.dynamics_floats is None:
+        return f"plant {getattr(plant, 'name', type(plant).__name__)!r} (the kernel has the built-in eq. (52) plant only)"
+    if ctrl.scheme not in ("section5", "computed_torque"):
+        return f"controller scheme {ctrl.scheme!r} (the kernel has section5 and computed_torque)"
+    if ctrl.fuzzy.layout != "diagonal":
+        return f"fuzzy rule layout {ctrl.fuzzy.layout!r} (the kernel has diagonal)"
+    if ctrl.fuzzy_active and ctrl._w_factors is None:
+        return "a non-diagonal adaptation gain Lambda"
+    if obs._K_diag is None:
+        return "a non-diagonal observer gain K"
+    if getattr(ref, "table", None) is None:
+        return "a reference without a table method"
+    return None
+
+
+# The eq. (52) formulas: the plain functions of plants.py, replaced by their compiled versions below when numba
+# is there (the kernel calls them by these global names, so numba compiles the calls and can cache the kernel).
+_dyn: Any = eq52_dynamics
+_f52: Any = eq52_F
+_g52: Any = eq52_G
+
+
+def _sampled_kernel(k0: int, steps: int, T: float, H: float, substeps: int, x: Array, zhat: Array, W: Array, Yd: Array,
+                    k0gain: float, gamma: float, delta: float, cond_limit: float, centres: Array, a_set: Array,
+           w_neg_lambda: Array, w_decay: Array, w_gain: Array, K: Array, o_decay: Array, o_gain: Array,
+           drive_virtual: bool, use_fuzzy: bool, use_observer: bool, lower: Array, upper: Array, bound: float,
+           ug: float, dg: float, fscale: float, rows: Array) -> tuple[int, int]:
+    r = centres.size
+    logact = np.empty(r)
+    phi = np.empty(r)
+    for k in range(k0, steps + 1):
+        t = k * T
+        x11, x12, x21, x22 = x[0], x[1], x[2], x[3]
+        # observer estimate, eq. (47): Dhat = zhat + K x_n
+        dh1 = zhat[0] + K[0] * x21
+        dh2 = zhat[1] + K[1] * x22
+        # error signals, eqs. (27)-(29), (31) (n = 2)
+        e1 = Yd[k, 0, 0] - x11
+        e2 = Yd[k, 0, 1] - x12
+        ed1 = Yd[k, 1, 0] - x21
+        ed2 = Yd[k, 1, 1] - x22
+        es1 = ed1 + k0gain * e1
+        es2 = ed2 + k0gain * e2
+        tau1 = Yd[k, 2, 0] + gamma * es1 + k0gain * ed1
+        tau2 = Yd[k, 2, 1] + gamma * es2 + k0gain * ed2
+        # fuzzy basis, eq. (5), diagonal rules in the log domain
+        lo = math.inf
+        for j in range(r):
+            c, a = centres[j], a_set[j]
+            d0, d1, d2, d3 = x11 - c, x12 - c, x21 - c, x22 - c
+            la = a * (d0 * d0) + a * (d1 * d1) + a * (d2 * d2) + a * (d3 * d3)
+            logact[j] = la
+            if la < lo:
+                lo = la
+        tot = 0.0
+        for j in range(r):
+            phi[j] = math.exp(lo - logact[j])
+            tot += phi[j]
+        for j in range(r):
+            phi[j] = phi[j] / tot
+        # u_r, eq. (48)
+        F1, F2 = _f52(x11, x12, x21, x22)
+        ur1 = tau1 - F1
+        ur2 = tau2 - F2
+        if use_fuzzy:
+            y1 = 0.0
+            y2 = 0.0
+            for j in range(r):
+                y1 += W[j, 0] * phi[j]
+                y2 += W[j, 1] * phi[j]
+            ur1 -= y1
+            ur2 -= y2
+        if use_observer:
+            ur1 -= dh1
+            ur2 -= dh2
+        # v, eq. (41): the 2 x 2 closed form of regularised_solve, or hand the sample over
+        g11, g12, g21, g22 = _g52(x11, x12, x21, x22)
+        a11 = g11 * g11 + g12 * g12 + delta
+        a12 = g11 * g21 + g12 * g22
+        a22 = g21 * g21 + g22 * g22 + delta
+        det = a11 * a22 - a12 * a12
+        tr = a11 + a22
+        if not (0.0 < det < math.inf and tr * tr < cond_limit * det):
+            return k, HANDOVER
+        q1 = (a22 * ur1 - a12 * ur2) / det
+        q2 = (a11 * ur2 - a12 * ur1) / det
+        v1 = g11 * q1 + g21 * q2
+        v2 = g12 * q1 + g22 * q2
+        # saturation, eq. (40)
+        u1 = min(max(v1, lower[0]), upper[0])
+        u2 = min(max(v2, lower[1]), upper[1])
+        wsum = 0.0
+        for j in range(r):
+            wsum += W[j, 0] * W[j, 0] + W[j, 1] * W[j, 1]
+        row = rows[k]
+        row[0] = t
+        row[1], row[2], row[3], row[4] = x11, x12, x21, x22
+        row[5], row[6] = Yd[k, 0, 0], Yd[k, 0, 1]
+        row[7], row[8] = e1, e2
+        row[9], row[10] = v1, v2
+        row[11], row[12] = u1, u2
+        row[13], row[14] = ur1, ur2
+        row[15], row[16] = dh1, dh2
+        row[17] = math.sqrt(wsum)
+        s = 0.0
+        for i in range(18):
+            s += row[i]
+        if not math.isfinite(s):
+            return k, HANDOVER
+        if k == steps:
+            return k + 1, DONE
+        # the plant over one period, RK4 substeps with u held
+        y0, y1_, y2_, y3 = x11, x12, x21, x22
+        for i in range(substeps):
+            ti = t + i * H
+            k1 = _dyn(ti, y0, y1_, y2_, y3, u1, u2, ug, dg, fscale)
+            h2 = 0.5 * H
+            k2 = _dyn(ti + h2, y0 + h2 * k1[0], y1_ + h2 * k1[1], y2_ + h2 * k1[2], y3 + h2 * k1[3], u1, u2, ug, dg, fscale)
+            k3 = _dyn(ti + h2, y0 + h2 * k2[0], y1_ + h2 * k2[1], y2_ + h2 * k2[2], y3 + h2 * k2[3], u1, u2, ug, dg, fscale)
+            k4 = _dyn(ti + H, y0 + H * k3[0], y1_ + H * k3[1], y2_ + H * k3[2], y3 + H * k3[3], u1, u2, ug, dg, fscale)
+            h6 = H / 6.0
+            y0 = y0 + h6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+            y1_ = y1_ + h6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+            y2_ = y2_ + h6 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
+            y3 = y3 + h6 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
+        if not abs(y0) + abs(y1_) + abs(y2_) + abs(y3) <= bound:
+            return k, HANDOVER  # non-finite or near the bound: the Python loop checks and reports
+        # commit the sample: weights (eq. 51, exact ZOH), observer (eqs. 46-47, exact ZOH), state
+        if use_fuzzy:
+            for j in range(r):
+                W[j, 0] = w_decay[j] * W[j, 0] + phi[j] * es1 * w_neg_lambda[j] * w_gain[j]
+                W[j, 1] = w_decay[j] * W[j, 1] + phi[j] * es2 * w_neg_lambda[j] * w_gain[j]
+        if drive_virtual:
+            b1, b2 = ur1, ur2
+        else:
+            b1 = g11 * v1 + g12 * v2
+            b2 = g21 * v1 + g22 * v2
+        z1 = zhat[0]
+        z2 = zhat[1]
+        zhat[0] = o_decay[0] * (z1 + K[0] * x21) + o_gain[0] * (K[0] * ((y2_ - x21) / T - (F1 + b1))) - K[0] * y2_
+        zhat[1] = o_decay[1] * (z2 + K[1] * x22) + o_gain[1] * (K[1] * ((y3 - x22) / T - (F2 + b2))) - K[1] * y3
+        x[0], x[1], x[2], x[3] = y0, y1_, y2_, y3
+    return steps + 1, DONE
+
+
+
+numba: Any
+try:
+    import numba
+except ImportError:  # the kernel stays a (slow) Python function; simulate() refuses engine numba
+    numba = None
+if numba is not None:
+    _dyn, _f52, _g52 = (numba.njit(cache=True)(f) for f in (_dyn, _f52, _g52))
+    _kernel: Any = numba.njit(cache=True)(_sampled_kernel)
+else:
+    _kernel = _sampled_kernel
+
+
+def run(steps: int, T: float, x: Array, stepper: Any, obs: Any, ctrl: Any, ref: Any) -> tuple[Array, int, Array]:
+    """Run samples ``0..steps`` compiled until done or handed over.
+
+    Updates ``obs.zhat`` and ``ctrl.W`` in place of the Python loop. Returns the
+    rows computed (shape (k, 18)), the first sample ``k`` not computed
+    (``steps + 1`` when done) and the state ``x_k``.
+    """
+    plant, fz = stepper.plant, ctrl.fuzzy
+    g = ctrl.gains
+    Yd = np.ascontiguousarray(ref.table(np.arange(steps + 1) * T, 2), dtype=float)
+    r = fz.n_rules
+    if ctrl.fuzzy_active:
+        neg_lambda, decay, gain = (np.ascontiguousarray(f[:, 0]) for f in ctrl._w_factors)
+    else:
+        neg_lambda = decay = gain = np.zeros(r)
+    zoh = obs._zoh
+    xs = np.array(x, dtype=float)
+    zhat = np.array(obs.zhat, dtype=float)
+    W = np.ascontiguousarray(ctrl.W, dtype=float).copy()
+    rows = np.empty((steps + 1, 18))
+    k, _ = _kernel(0, steps, float(T), float(stepper.step), int(stepper.substeps), xs, zhat, W, Yd,
+                   float(np.asarray(g.k, dtype=float)[0]), float(g.gamma), float(g.delta), float(CLOSED_FORM_CONDITION),
+                   np.ascontiguousarray(fz.centres, dtype=float), np.ascontiguousarray(fz._a_set, dtype=float),
+                   neg_lambda, decay, gain, np.asarray(obs._K_diag, dtype=float), np.asarray(zoh.decay_list),
+                   np.asarray(zoh.gain_list), obs.drive == "virtual_control", bool(ctrl.fuzzy_active),
+                   bool(ctrl.observer_active), np.asarray(stepper.lower, dtype=float), np.asarray(stepper.upper, dtype=float),
+                   float(stepper.bound), float(plant.uncertainty_gain), float(plant.disturbance_gain),
+                   float(plant.disturbance_frequency_scale), rows)
+    obs.zhat = zhat
+    ctrl.W = W
+    return rows[:k], k, xs
