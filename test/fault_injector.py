@@ -400,8 +400,10 @@ def param_storm(out: Path, target: str, rate: float, seconds: float, base: float
     n = int(rate * seconds)
     t0 = time.monotonic()
     for i in range(n):
-        while time.monotonic() < t0 + i / rate:
-            rclpy.spin_once(node, timeout_sec=0.001)
+        # sleep in the executor until this set is due (woken early only by replies): a 1 ms polling loop here
+        # cost the two clients much of a core between them, which the loop under test then lacked
+        while (wait := t0 + i / rate - time.monotonic()) > 0:
+            rclpy.spin_once(node, timeout_sec=wait)
         value = 0.1 if (i % 10 == 9 or i == n - 1) else round(base + 0.001 * i, 6)
         pending.append((client.set_parameters([Parameter("gamma", value=value)]), value, time.time()))
         for f, v, ts in [p for p in pending if p[0].done()]:
