@@ -7,7 +7,11 @@ Every node's RSS is read from /proc/<pid>/status every 2 s; every node's /diagno
 deadline_misses, age_max_*_ms) is recorded as it arrives. The checks, the same for any duration:
 
 * memory: RSS growth per node after a warm-up (the first 20 s, or 10 % of the run) <= GROWTH_MB;
-* misses: no trend, the deadline misses per tick in the last quarter <= 2x those of the first quarter + 1 %;
+* misses: no trend, the deadline misses per tick in the last quarter <= 2x those of the first quarter + 1 %,
+  each quarter's figure the median over its /diagnostics intervals (~1 s): a burst of load from elsewhere on
+  the machine that is shorter than half a quarter does not move it, a trend does. (The quarter means are
+  reported too; a CI run of the 60 s soak failed on them once, 0.008 -> 0.047 misses per tick on the plant,
+  from a burst in the last 15 s.)
 * ages: the largest input age any node saw <= AGE_LIMIT_S (the loop never starved), and every node ticked.
 """
 
@@ -17,6 +21,7 @@ import argparse
 import json
 import os
 import signal
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -123,6 +128,11 @@ def summarise(duration: float, t0: float, rss: list, diag: list, died: dict) -> 
                 last = (span[-1][1] - span[-1 - q][1], span[-1][2] - span[-1 - q][2])
                 node["misses_per_tick_first_quarter"] = first[1] / max(first[0], 1)
                 node["misses_per_tick_last_quarter"] = last[1] / max(last[0], 1)
+                # per /diagnostics interval (~1 s): the median of each quarter, which a burst of load shorter than
+                # half a quarter does not move and a trend does (the check uses these)
+                rates = [(b[2] - a[2]) / max(b[1] - a[1], 1) for a, b in zip(span, span[1:])]
+                node["median_misses_per_tick_first_quarter"] = statistics.median(rates[:q])
+                node["median_misses_per_tick_last_quarter"] = statistics.median(rates[-q:])
             node["ticks"] = int(d[-1][1]["ticks"])
             node["deadline_misses"] = int(d[-1][1]["deadline_misses"])
             ages = [float(x) for _, v in d for k, x in v.items() if k.startswith("age_max_")]
@@ -145,11 +155,11 @@ def check(report: dict[str, Any]) -> list[str]:
             continue  # no loop timing of its own
         if "ticks" not in n or n["ticks"] < 0.25 * RATE * s["duration_s"]:
             problems.append(f"{name}: only {n.get('ticks')} ticks")
-        first, last = n.get("misses_per_tick_first_quarter"), n.get("misses_per_tick_last_quarter")
+        first, last = n.get("median_misses_per_tick_first_quarter"), n.get("median_misses_per_tick_last_quarter")
         if first is None or last is None:
             problems.append(f"{name}: too few /diagnostics to see a trend in deadline misses")
         elif last > 2 * first + 0.01:
-            problems.append(f"{name}: deadline misses per tick went from {first:.3f} to {last:.3f}")
+            problems.append(f"{name}: deadline misses per tick (median of 1 s intervals) went from {first:.3f} to {last:.3f}")
         age = n.get("largest_input_age_s")
         if age is None or age > AGE_LIMIT_S:
             problems.append(f"{name}: largest input age {age} s (> {AGE_LIMIT_S} s)")
