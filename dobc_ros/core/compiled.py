@@ -18,7 +18,10 @@ covers, as one compiled function over the whole run:
 The rest of the loop (the law, the weight and observer updates, saturation, RK4)
 is written out here a second time, operation for operation in the order of the
 numpy code, and held equal to it by ``test/test_core_compiled.py`` (every
-shipped configuration, 1e-9; measured equal to rounding). Whatever the kernel
+covered shipped configuration and option: 1e-9 absolute or 1e-12 relative;
+measured 4.5e-11 on 5 s and 1.4e-10 on 25 s of the default scenario, where
+rounding-level differences of sums, ``W^T phi`` and the norm grow along the
+closed loop). Whatever the kernel
 cannot do exactly as the Python loop does, it hands back: a sample where
 eq. (41)'s 2 x 2 closed form is not used (an ill-conditioned ``G G^T + delta I``),
 a non-finite value, or a state whose ``sum |x_i|`` passes ``divergence_bound``
