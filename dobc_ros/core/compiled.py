@@ -48,8 +48,6 @@ from .plants import Chen2014Plant, eq52_dynamics, eq52_F, eq52_G
 
 Array = NDArray[np.float64]
 
-#: why the kernel stopped: the run is complete / the Python loop must run the sample it stopped at
-DONE, HANDOVER = 0, 1
 
 def available() -> bool:
     """Whether numba is installed (the kernel is compiled)."""
@@ -81,15 +79,18 @@ _f52: Any = eq52_F
 _g52: Any = eq52_G
 
 
-def _sampled_kernel(k0: int, steps: int, T: float, H: float, substeps: int, x: Array, zhat: Array, W: Array, Yd: Array,
+def _sampled_kernel(steps: int, T: float, H: float, substeps: int, x: Array, zhat: Array, W: Array, Yd: Array,
                     k0gain: float, gamma: float, delta: float, cond_limit: float, centres: Array, a_set: Array,
-           w_neg_lambda: Array, w_decay: Array, w_gain: Array, K: Array, o_decay: Array, o_gain: Array,
-           drive_virtual: bool, use_fuzzy: bool, use_observer: bool, lower: Array, upper: Array, bound: float,
-           ug: float, dg: float, fscale: float, rows: Array) -> tuple[int, int]:
+                    w_neg_lambda: Array, w_decay: Array, w_gain: Array, K: Array, o_decay: Array, o_gain: Array,
+                    drive_virtual: bool, use_fuzzy: bool, use_observer: bool, lower: Array, upper: Array, bound: float,
+                    ug: float, dg: float, fscale: float, rows: Array) -> int:
+    """Samples ``0..steps`` into ``rows``, updating ``x``, ``zhat`` and ``W`` in place; returns the first sample
+    not computed: ``steps + 1`` when the run is complete, else the sample the Python loop must run next."""
     r = centres.size
     logact = np.empty(r)
     phi = np.empty(r)
-    for k in range(k0, steps + 1):
+    h2, h6 = 0.5 * H, H / 6.0
+    for k in range(steps + 1):
         t = k * T
         x11, x12, x21, x22 = x[0], x[1], x[2], x[3]
         # observer estimate, eq. (47): Dhat = zhat + K x_n
@@ -142,7 +143,7 @@ def _sampled_kernel(k0: int, steps: int, T: float, H: float, substeps: int, x: A
         det = a11 * a22 - a12 * a12
         tr = a11 + a22
         if not (0.0 < det < math.inf and tr * tr < cond_limit * det):
-            return k, HANDOVER
+            return k
         q1 = (a22 * ur1 - a12 * ur2) / det
         q2 = (a11 * ur2 - a12 * ur1) / det
         v1 = g11 * q1 + g21 * q2
@@ -167,25 +168,23 @@ def _sampled_kernel(k0: int, steps: int, T: float, H: float, substeps: int, x: A
         for i in range(18):
             s += row[i]
         if not math.isfinite(s):
-            return k, HANDOVER
+            return k
         if k == steps:
-            return k + 1, DONE
+            return k + 1
         # the plant over one period, RK4 substeps with u held
         y0, y1_, y2_, y3 = x11, x12, x21, x22
         for i in range(substeps):
             ti = t + i * H
             k1 = _dyn(ti, y0, y1_, y2_, y3, u1, u2, ug, dg, fscale)
-            h2 = 0.5 * H
             k2 = _dyn(ti + h2, y0 + h2 * k1[0], y1_ + h2 * k1[1], y2_ + h2 * k1[2], y3 + h2 * k1[3], u1, u2, ug, dg, fscale)
             k3 = _dyn(ti + h2, y0 + h2 * k2[0], y1_ + h2 * k2[1], y2_ + h2 * k2[2], y3 + h2 * k2[3], u1, u2, ug, dg, fscale)
             k4 = _dyn(ti + H, y0 + H * k3[0], y1_ + H * k3[1], y2_ + H * k3[2], y3 + H * k3[3], u1, u2, ug, dg, fscale)
-            h6 = H / 6.0
             y0 = y0 + h6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
             y1_ = y1_ + h6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
             y2_ = y2_ + h6 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
             y3 = y3 + h6 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
         if not abs(y0) + abs(y1_) + abs(y2_) + abs(y3) <= bound:
-            return k, HANDOVER  # non-finite or near the bound: the Python loop checks and reports
+            return k  # non-finite or near the bound: the Python loop checks and reports
         # commit the sample: weights (eq. 51, exact ZOH), observer (eqs. 46-47, exact ZOH), state
         if use_fuzzy:
             for j in range(r):
@@ -201,8 +200,7 @@ def _sampled_kernel(k0: int, steps: int, T: float, H: float, substeps: int, x: A
         zhat[0] = o_decay[0] * (z1 + K[0] * x21) + o_gain[0] * (K[0] * ((y2_ - x21) / T - (F1 + b1))) - K[0] * y2_
         zhat[1] = o_decay[1] * (z2 + K[1] * x22) + o_gain[1] * (K[1] * ((y3 - x22) / T - (F2 + b2))) - K[1] * y3
         x[0], x[1], x[2], x[3] = y0, y1_, y2_, y3
-    return steps + 1, DONE
-
+    return steps + 1
 
 
 numba: Any
@@ -237,7 +235,7 @@ def run(steps: int, T: float, x: Array, stepper: Any, obs: Any, ctrl: Any, ref: 
     zhat = np.array(obs.zhat, dtype=float)
     W = np.ascontiguousarray(ctrl.W, dtype=float).copy()
     rows = np.empty((steps + 1, 18))
-    k, _ = _kernel(0, steps, float(T), float(stepper.step), int(stepper.substeps), xs, zhat, W, Yd,
+    k = _kernel(steps, float(T), float(stepper.step), int(stepper.substeps), xs, zhat, W, Yd,
                    float(np.asarray(g.k, dtype=float)[0]), float(g.gamma), float(g.delta), float(CLOSED_FORM_CONDITION),
                    np.ascontiguousarray(fz.centres, dtype=float), np.ascontiguousarray(fz._a_set, dtype=float),
                    neg_lambda, decay, gain, np.asarray(obs._K_diag, dtype=float), np.asarray(zoh.decay_list),
