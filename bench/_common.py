@@ -3,7 +3,9 @@
 Every benchmark prints a header (:func:`machine`) and its timings as min and
 median over repeats (:func:`stats`). Multi-process benchmarks run in their own
 ``ROS_DOMAIN_ID`` (200-230) with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``
-and end every process they started by its PID (:class:`Procs`).
+and end every process they started by its PID (:class:`Procs`, from :mod:`dobc_ros.procs`, which the
+multi-process tests use too). Run a benchmark as ``python bench/<name>.py``: its own directory is then on
+``sys.path``, so ``from _common import ...`` needs no path edit.
 """
 
 from __future__ import annotations
@@ -12,14 +14,18 @@ import json
 import os
 import platform
 import re
-import signal
 import statistics
-import subprocess
 import sys
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
+
+from dobc_ros.procs import Procs as _Procs
+from dobc_ros.procs import wait_for
+
+__all__ = ["CONFIG", "NODES", "ROOT", "Procs", "config_with", "header", "log_time", "machine", "node_cmd",
+           "percentiles", "ros_env", "stats", "timed", "wait_for"]
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "config" / "paper_sec5_working.yaml"
@@ -98,56 +104,11 @@ def node_cmd(name: str, *ros_args: str) -> list[str]:
     return [sys.executable, "-m", f"dobc_ros.nodes.{name}", "--ros-args", "-r", "__ns:=/dobc", *ros_args]
 
 
-class Procs:
-    """Child processes of one run; each is ended by its PID (SIGINT, then SIGKILL) on exit.
-
-    Output goes to ``<logdir>/<name>.log``, or nowhere without a ``logdir``. The
-    multi-process tests use it too (``test/ros_helpers.py``, :class:`Processes`).
-    """
+class Procs(_Procs):
+    """:class:`dobc_ros.procs.Procs` with the repository root as the children's working directory."""
 
     def __init__(self, env: dict[str, str], logdir: Path | None) -> None:
-        self.env = env
-        self.logdir = logdir
-        if logdir is not None:
-            logdir.mkdir(parents=True, exist_ok=True)
-        self.procs: dict[str, subprocess.Popen[bytes]] = {}
-
-    def start(self, name: str, cmd: list[str]) -> subprocess.Popen[bytes]:
-        out = open(self.logdir / f"{name}.log", "wb") if self.logdir is not None else subprocess.DEVNULL
-        p = subprocess.Popen(cmd, env=self.env, stdout=out, stderr=subprocess.STDOUT, cwd=ROOT, start_new_session=True)
-        self.procs[name] = p
-        return p
-
-    def log(self, name: str) -> str:
-        return (self.logdir / f"{name}.log").read_text(errors="replace") if self.logdir is not None else ""
-
-    def stop(self, name: str, timeout: float = 5.0) -> int | None:
-        p = self.procs[name]
-        if p.poll() is None:
-            p.send_signal(signal.SIGINT)
-            try:
-                p.wait(timeout)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait(5)
-        return p.returncode
-
-    def __enter__(self) -> Procs:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        for name in list(self.procs):
-            self.stop(name)
-
-
-def wait_for(predicate: Callable[[], bool], timeout: float, interval: float = 0.05) -> bool:
-    """Poll ``predicate`` until true or ``timeout`` seconds pass."""
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if predicate():
-            return True
-        time.sleep(interval)
-    return predicate()
+        super().__init__(env, logdir, cwd=ROOT)
 
 
 _LOG_STAMP = re.compile(r"\[(\d+\.\d+)\]")

@@ -25,9 +25,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from _common import CONFIG, ROOT, header, stats  # noqa: E402
+from _common import CONFIG, ROOT, header, stats
 
 # Runs inside the child: prints one JSON line {part: seconds per call}.
 _CHILD = r'''

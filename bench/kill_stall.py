@@ -31,9 +31,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-if __package__ in (None, ""):
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import Procs, header, ros_env, wait_for  # noqa: E402
+from _common import Procs, header, ros_env, wait_for
 
 
 def talker(rate: float, out: Path) -> None:
@@ -41,8 +39,9 @@ def talker(rate: float, out: Path) -> None:
     from rclpy.node import Node
     from sensor_msgs.msg import JointState
 
+    from dobc_ros.core.labels import state_labels
+    from dobc_ros.messages import to_msg
     from dobc_ros.nodes.common import LOOP_QOS
-    from msg_tools.convert import state_labels, to_msg
 
     labels = state_labels(2, 2)
     rclpy.init()

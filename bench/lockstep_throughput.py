@@ -34,12 +34,10 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import CONFIG, ROOT, Procs, header, log_time, ros_env, stats
 
-from _common import CONFIG, ROOT, Procs, header, log_time, ros_env, stats  # noqa: E402
-
-from dobc_ros.core.config import load_params_file, validate  # noqa: E402
-from dobc_ros.launcher import Launch  # noqa: E402
+from dobc_ros.core.config import load_params_file, validate
+from dobc_ros.launcher import Launch
 
 CRITICAL_HOPS = 3
 

@@ -23,11 +23,9 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import CONFIG, NODES, config_with, header, ros_env
 
-from _common import CONFIG, NODES, config_with, header, ros_env  # noqa: E402
-
-from dobc_ros.launcher import COMPOSED, Launch  # noqa: E402
+from dobc_ros.launcher import COMPOSED, Launch
 
 
 def summarise(raw: Path, top: int) -> list[str]:

@@ -37,17 +37,14 @@ import json
 import os
 import re
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import CONFIG, config_with, header, ros_env
 
-from _common import CONFIG, config_with, header, ros_env  # noqa: E402
-
-from dobc_ros.launcher import Launch  # noqa: E402
+from dobc_ros.launcher import Launch
 
 CLK_TCK = os.sysconf("SC_CLK_TCK")
 TRIP = re.compile(r"status: (no |.*stale|.*missing)")

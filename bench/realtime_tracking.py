@@ -23,14 +23,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from _common import ROOT, config_with, header, ros_env
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from _common import ROOT, config_with, header, ros_env  # noqa: E402
-
-from dobc_ros.core.config import load_params_file, validate  # noqa: E402
-from dobc_ros.core.records import read_csv  # noqa: E402
-from dobc_ros.core.simulate import simulate  # noqa: E402
+from dobc_ros.core.config import load_params_file, validate
+from dobc_ros.core.records import read_csv
+from dobc_ros.core.simulate import simulate
 
 DEFAULT_CONFIG = ROOT / "config" / "paper_sec5_working_realtime.yaml"
 

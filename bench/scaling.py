@@ -23,21 +23,17 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from _common import CONFIG, header, stats
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from _common import CONFIG, header, stats  # noqa: E402
-
-from dobc_ros.core import plants  # noqa: E402
-from dobc_ros.core.build import build_controller, build_observer, build_reference  # noqa: E402
-from dobc_ros.core.config import load_params_file, validate  # noqa: E402
-from dobc_ros.core.simulate import simulate  # noqa: E402
+from dobc_ros.core import plants
+from dobc_ros.core.build import build_controller, build_observer, build_reference
+from dobc_ros.core.config import load_params_file, validate
+from dobc_ros.core.simulate import simulate
 
 
 class GenericPlant(plants.Plant):

@@ -18,16 +18,13 @@ import argparse
 import cProfile
 import io
 import pstats
-import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import CONFIG, ROOT, header
 
-from _common import CONFIG, ROOT, header  # noqa: E402
-
-from dobc_ros.core.config import load_params_file, validate  # noqa: E402
-from dobc_ros.core.simulate import simulate  # noqa: E402
+from dobc_ros.core.config import load_params_file, validate
+from dobc_ros.core.simulate import simulate
 
 #: part of the step -> (file, function) whose cumulative time is that part
 PARTS = {

@@ -37,14 +37,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import plain_loop
+from _common import CONFIG, ROOT, header, stats, timed
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-import plain_loop  # noqa: E402
-from _common import CONFIG, ROOT, header, stats, timed  # noqa: E402
-
-from dobc_ros.core.config import load_params_file, validate  # noqa: E402
-from dobc_ros.core.simulate import simulate  # noqa: E402
+from dobc_ros.core.config import load_params_file, validate
+from dobc_ros.core.simulate import simulate
 
 TOLERANCES = (1e-6, 1e-8, 1e-10, 1e-12)
 

@@ -12,11 +12,9 @@ import os
 import sys
 from pathlib import Path
 
+from dobc_ros.procs import Procs, wait_for  # the process set the benchmarks use too; wait_for is re-exported
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "bench"))
-
-from _common import Procs, wait_for  # noqa: E402  (the benchmarks' process set; wait_for is re-exported)
-
 __all__ = ["NODES", "ROOT", "Processes", "fresh_domain_id", "node_cmd", "ros_env", "wait_for"]
 NODES = ("plant_simulator", "disturbance_observer", "adaptive_fuzzy_controller", "reference_generator")
 _counter = itertools.count()
@@ -44,4 +42,4 @@ class Processes(Procs):
 
     def __init__(self, domain_id: int | None = None, logdir: Path | None = None) -> None:
         self.domain_id = fresh_domain_id() if domain_id is None else domain_id
-        super().__init__(ros_env(self.domain_id), logdir)
+        super().__init__(ros_env(self.domain_id), logdir, cwd=ROOT)

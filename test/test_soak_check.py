@@ -1,14 +1,11 @@
-"""bench/soak.py's summary and checks on synthetic records: what they must flag, and what they must not."""
+"""The soak's summary and checks (dobc_ros.soak_check, which bench/soak.py applies) on synthetic records:
+what they must flag, and what they must not."""
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Callable
 
-from ros_helpers import ROOT
-
-sys.path.insert(0, str(ROOT / "bench"))
-import soak  # noqa: E402
+from dobc_ros import soak_check as soak
 
 NAMES = soak.NODES
 LOOPS = [n for n in NAMES if n != "reference_generator"]
@@ -48,6 +45,15 @@ def test_misses_that_keep_rising_are_a_trend():
     problems = soak.check(records(60, lambda t: int(t * 0.5)))
     assert sorted(p.split(":")[0] for p in problems) == sorted(LOOPS), problems
     assert all("went from" in p for p in problems)
+
+
+def test_the_floors_only_check_ignores_the_trend_but_not_the_floors():
+    rising = records(60, lambda t: int(t * 0.5))
+    assert soak.check(rising, trend=False) == []
+    rising["summary"]["died"] = {"disturbance_observer": -9}
+    rising["summary"]["nodes"]["plant_simulator"]["largest_input_age_s"] = 2 * soak.AGE_LIMIT_S
+    assert soak.check(rising, trend=False) == ["disturbance_observer died (code -9)",
+                                               f"plant_simulator: largest input age 2.0 s (> {soak.AGE_LIMIT_S} s)"]
 
 
 def test_memory_growth_and_a_dead_node_are_flagged():
