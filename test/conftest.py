@@ -30,6 +30,18 @@ class ConstantGainPlant(Plant):
         return self._d
 
 
+def eq52_terms(x, t):
+    """F(x), G(x), dF(x), d(x, t) of the paper's eq. (52), transcribed from /work/shared/PAPER_NOTES.md independently of
+    dobc_ros.core.plants (shapes (2,), (2, 2), (2,), (2,))."""
+    x11, x12, x21, x22 = x
+    F = np.array([(1 + x11 ** 2) * x21 + x12 * np.exp(-0.5 * x22), np.sin(x11 * x22) + x21 * x12 ** 2])
+    G = np.array([[-1 + np.cos(x12 * x22) + np.sin(x11 * x22), 1.0], [1 - np.exp(x12 * x22), 1 - x12 * x22 * np.exp(-x11 * x21)]])
+    dF = np.array([0.2 * np.sin(0.1 * x11 * x21) + 0.3 * np.sin(0.2 * x12 * x22), 0.2 * np.sin(0.1 * x12 * x21) + 0.3 * np.sin(0.2 * x11 * x22)])
+    d = np.array([0.2 * np.sin(0.5 * x11 * x22) + 0.3 * np.sin(0.2 * np.sqrt(t) * x12 * x21),
+                  0.3 * np.sin(0.25 * x12 * x21) + 0.2 * np.sin(0.2 * np.sqrt(t + 1) * x11 * x22)])
+    return F, G, dF, d
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)

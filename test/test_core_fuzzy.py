@@ -51,11 +51,27 @@ def test_grid_layout_enumerates_all_combinations(rng):
     assert_allclose(fs.basis(z), act / act.sum(), rtol=1e-12)
 
 
-def test_output_is_w_transpose_phi(rng):
-    fs = FuzzySystem(4, PAPER_CENTRES, [2.0])
-    W = rng.standard_normal((7, 2))
-    z = rng.standard_normal(4)
-    assert_allclose(fs.output(W, z), W.T @ fs.basis(z), rtol=1e-14)
+@pytest.mark.parametrize("layout", ["diagonal", "grid"])
+def test_output_is_a_convex_combination_of_the_weights_linear_in_w(layout, rng):
+    """eq. (5) with phi a partition of unity: every output lies between the smallest and largest weight of its column,
+    equal rows give that row whatever z is, and the output is linear in W."""
+    fs = FuzzySystem(2, np.array([-1.0, 0.0, 1.0]), [0.7], layout)
+    r = fs.n_rules
+    for _ in range(20):
+        z = 2 * rng.standard_normal(2)
+        W1, W2 = rng.standard_normal((r, 3)), rng.standard_normal((r, 3))
+        y = fs.output(W1, z)
+        assert y.shape == (3,)
+        assert np.all(W1.min(axis=0) - 1e-12 <= y) and np.all(y <= W1.max(axis=0) + 1e-12)
+        row = rng.standard_normal(3)
+        assert_allclose(fs.output(np.tile(row, (r, 1)), z), row, rtol=1e-12)
+        assert_allclose(fs.output(2.0 * W1 - 3.0 * W2, z), 2.0 * y - 3.0 * fs.output(W2, z), rtol=1e-10, atol=1e-12)
+    # one rule's weight 1 and the rest 0 give that rule's phi, which is largest for the rule centred at z
+    e = np.zeros((r, 1))
+    e[r // 2] = 1.0
+    phi = fs.basis(np.zeros(2))
+    assert_allclose(fs.output(e, np.zeros(2)), [phi[r // 2]], rtol=1e-15)
+    assert phi.argmax() == r // 2
 
 
 @pytest.mark.parametrize("kw", [dict(widths=[0.0]), dict(widths=[1.0, 2.0]), dict(layout="full")])

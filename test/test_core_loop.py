@@ -70,10 +70,14 @@ def test_observer_gain_change_keeps_estimate(rng):
     assert_allclose(obs.K, 50 * np.eye(2))
 
 
-def _controller(plant, scheme="section5", **kw):
+GAMMA = 4.0
+
+
+def _controller(plant, scheme="section5", delta=0.05, Lambda=None, W0=0.1, **kw):
     fz = FuzzySystem(plant.n * plant.m, CENTRES, [2.0])
-    gains = ControllerGains(k=np.array([3.0] * (plant.n - 1)), gamma=4.0, beta=0.1, Lambda=0.5 * np.eye(7), delta=0.05)
-    return AdaptiveFuzzyController(plant, fz, gains, np.full((7, plant.m), 0.1), 1e-3, scheme, **kw)
+    Lambda = 0.5 * np.eye(7) if Lambda is None else Lambda
+    gains = ControllerGains(k=np.array([3.0] * (plant.n - 1)), gamma=GAMMA, beta=0.1, Lambda=Lambda, delta=delta)
+    return AdaptiveFuzzyController(plant, fz, gains, np.full((7, plant.m), W0), 1e-3, scheme, **kw)
 
 
 def test_section4_raises_on_singular_G():
@@ -87,50 +91,77 @@ def test_section5_is_defined_where_G_is_singular():
     assert np.all(np.isfinite(out.v))
 
 
-def test_control_laws_match_equations(rng):
+def test_section4_law_gives_the_closed_loop_error_equation(rng):
+    """Eq. (30) applied to the true plant (52): since e_s' = e^(n) + es_bar and e^(n) = y_d^(n) - x_n', the error obeys
+    e_s' = -gamma e_s + (W^T phi - dF) + (Dhat - d), the equation Theorem 2 starts from. x_n' comes from the plant."""
     plant = Chen2014Plant()
-    x = rng.uniform(-1, 1, 4)
-    Yd = rng.standard_normal((3, 2))
-    dhat = rng.standard_normal(2)
-    c5 = _controller(plant, "section5")
-    c4 = _controller(plant, "section4")
-    o5 = c5.law(x, Yd, dhat)
-    o4 = c4.law(x, Yd, dhat)
-    W = c5.W
-    ur = -plant.F(x) - W.T @ c5.fuzzy.basis(x) + o5.signals.tau - dhat  # eq. (48)
-    assert_allclose(o5.ur, ur, rtol=1e-13)
-    G = plant.G(x)
-    assert_allclose(o5.v, G.T @ np.linalg.solve(G @ G.T + 0.05 * np.eye(2), ur), rtol=1e-12)  # eq. (41)
-    assert_allclose(G @ o4.v, ur, rtol=1e-10)  # eq. (30)
+    ctrl = _controller(plant, "section4")
+    for _ in range(20):
+        x, t = rng.uniform(-1, 1, 4), rng.uniform(0, 10)
+        Yd, dhat = rng.standard_normal((3, 2)), rng.standard_normal(2)
+        out = ctrl.law(x, Yd, dhat)
+        xn_dot = plant.dynamics(t, x, out.v)[2:]
+        es_dot = Yd[2] - xn_dot + out.signals.es_bar
+        expected = -GAMMA * out.signals.es + ctrl.fuzzy.output(ctrl.W, x) - plant.delta_F(x) + dhat - plant.d(x, t)
+        assert_allclose(es_dot, expected, rtol=1e-9, atol=1e-9)
 
 
-def test_ablations_disable_each_part(rng):
+def test_section5_law_tends_to_section4_as_delta_vanishes(rng):
+    """Eq. (41) where G is invertible: |v(delta) - G^-1 u_r| = O(delta) (identity (42)), with the same u_r (48) = (30)."""
+    plant = Chen2014Plant()
+    x = np.array([0.3, -0.6, 0.5, 0.8])
+    assert np.linalg.svd(plant.G(x), compute_uv=False).min() > 0.1
+    Yd, dhat = rng.standard_normal((3, 2)), rng.standard_normal(2)
+    o4 = _controller(plant, "section4").law(x, Yd, dhat)
+    errs = []
+    for delta in (1e-2, 1e-4, 1e-6):
+        o5 = _controller(plant, "section5", delta=delta).law(x, Yd, dhat)
+        assert_allclose(o5.ur, o4.ur, rtol=1e-14, atol=1e-14)
+        errs.append(np.abs(o5.v - o4.v).max())
+    for a, b in zip(errs, errs[1:]):
+        assert 50 < a / b < 200, errs
+
+
+def test_ablations_equal_the_full_law_without_their_part(rng):
+    """use_observer=False is the full law at Dhat = 0; use_fuzzy=False is the full law with W = 0, and W never adapts."""
     plant = Chen2014Plant()
     x, Yd, dhat = rng.uniform(-1, 1, 4), rng.standard_normal((3, 2)), np.array([5.0, -5.0])
-    full = _controller(plant).law(x, Yd, dhat)
-    no_obs = _controller(plant, use_observer=False).law(x, Yd, dhat)
-    assert_allclose(no_obs.ur - full.ur, dhat, rtol=1e-12)
-    c = _controller(plant, use_fuzzy=False)
-    assert np.all(c.W == 0)
-    out = c.law(x, Yd, dhat)
-    c.update_weights(out)
-    assert np.all(c.W == 0)
-    assert_allclose(out.ur - full.ur, full.signals.tau * 0 + _controller(plant).W.T @ full.phi, rtol=1e-12)
+    full = _controller(plant)
+    assert np.abs(full.law(x, Yd, dhat).v - full.law(x, Yd, np.zeros(2)).v).max() > 1e-2  # Dhat matters in the full law
+    assert_allclose(_controller(plant, use_observer=False).law(x, Yd, dhat).v, full.law(x, Yd, np.zeros(2)).v, rtol=1e-14)
+    no_fuzzy, zero_w = _controller(plant, use_fuzzy=False), _controller(plant, W0=0.0)
+    assert np.abs(zero_w.law(x, Yd, dhat).v - full.law(x, Yd, dhat).v).max() > 1e-3  # W matters in the full law
+    for _ in range(3):
+        out = no_fuzzy.law(x, Yd, dhat)
+        assert_allclose(out.v, zero_w.law(x, Yd, dhat, np.zeros((7, 2))).v, rtol=1e-14)
+        no_fuzzy.update_weights(out)
+        assert np.all(no_fuzzy.W == 0)
+        assert np.all(no_fuzzy.weight_rate(no_fuzzy.W, out) == 0)
 
 
-def test_weight_update_is_the_zoh_of_eq51(rng):
-    ctrl = _controller(ConstantGainPlant())
+@pytest.mark.parametrize("diagonal", [True, False])
+def test_weight_update_is_the_exact_solution_of_eq51(rng, diagonal):
+    """With phi and e_s held over a period, eq. (51) W' = -Lambda (phi e_s^T + beta W) is linear with the fixed point
+    W* = -phi e_s^T / beta, so W(t) = W* + expm(-beta Lambda t) (W0 - W*): update_weights must give it at t = T,
+    and weight_rate integrated by fine RK4 must follow it (diagonal Lambda and a full SPD one)."""
+    M = rng.standard_normal((7, 7))
+    Lambda = 0.5 * np.eye(7) if diagonal else M @ M.T / 7 + 0.2 * np.eye(7)
+    ctrl = _controller(ConstantGainPlant(), Lambda=Lambda)
+    ctrl.W = rng.standard_normal((7, 2))
     out = ctrl.law(rng.standard_normal(4), rng.standard_normal((3, 2)), np.zeros(2))
-    W0 = ctrl.W.copy()
-    # integrate eq. (51) with phi, e_s held, by fine RK4
+    W0, beta, T = ctrl.W.copy(), 0.1, 1e-3
+    W_star = -np.outer(out.phi, out.signals.es) / beta
+    lam, Q = np.linalg.eigh(beta * Lambda)
+    exact = lambda t: W_star + Q @ np.diag(np.exp(-lam * t)) @ Q.T @ (W0 - W_star)
+    assert_allclose(ctrl.weight_rate(W_star, out), 0.0, atol=1e-12)
     W = W0.ravel()
     f = lambda t, w: ctrl.weight_rate(w.reshape(7, 2), out).ravel()
-    for _ in range(100):
-        W = rk4_step(f, 0.0, W, 1e-5)
+    for _ in range(10):
+        W = rk4_step(f, 0.0, W, T / 10)
+    assert_allclose(W.reshape(7, 2), exact(T), rtol=1e-12, atol=1e-14)
     ctrl.update_weights(out)
-    assert_allclose(ctrl.W, W.reshape(7, 2), rtol=1e-10, atol=1e-14)
-    # and eq. (51) itself: W' = -Lambda (phi e_s^T + beta W)
-    assert_allclose(ctrl.weight_rate(W0, out), -0.5 * (np.outer(out.phi, out.signals.es) + 0.1 * W0))
+    assert_allclose(ctrl.W, exact(T), rtol=1e-12, atol=1e-14)
+    assert np.abs(ctrl.W - W0).max() > 1e-6  # the update moved W: the comparison is not vacuous
 
 
 def test_theorem2_lyapunov_function_decreases():

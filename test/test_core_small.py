@@ -11,6 +11,8 @@ from dobc_ros.core.plants import Chen2014Plant, make_plant
 from dobc_ros.core.reference import SmoothStep, SumOfSines, chen2014_reference
 from dobc_ros.core.saturation import saturate, saturated_mask
 
+from conftest import eq52_terms
+
 
 # ---- eq. (40)
 @pytest.mark.parametrize("lower,upper", [([-2.0, -1.5], [1.8, 1.2]), ([0.0, -1.0], [0.0, 5.0]), ([-np.inf, -1], [np.inf, 1])])
@@ -91,16 +93,49 @@ def test_hurwitz_check(k, ok):
     assert (hurwitz_problem(np.array(k)) is None) == ok
 
 
-def test_error_signals_general_order(rng):
-    n, m = 3, 2
-    k = np.array([6.0, 5.0])
+#: Hurwitz polynomials with known roots: s + 3; (s + 2)(s + 3); (s + 1)(s + 2)(s + 3), as k = [k_0, ..., k_{n-2}]
+ORDERS = {2: [3.0], 3: [6.0, 5.0], 4: [6.0, 11.0, 6.0]}
+
+
+def _sines(t, order, w, p, a):
+    """Rows 0..order: the derivatives of a_j sin(w_j t + p_j), shape (order + 1, m)."""
+    return np.array([a * w**i * np.sin(w * t + p + i * np.pi / 2) for i in range(order + 1)])
+
+
+@pytest.mark.parametrize("n", sorted(ORDERS))
+def test_es_bar_is_the_part_of_es_dot_free_of_the_nth_derivative(n, rng):
+    """eqs. (28)-(29): along any smooth y(t), y_d(t), d/dt e_s(t) - e^(n)(t) = es_bar(t) (central differences)."""
+    m, k = 2, np.array(ORDERS[n])
+    wy, py, ay = rng.uniform(0.5, 2, m), rng.uniform(0, 6, m), rng.uniform(0.5, 1.5, m)
+    wd, pd, ad = rng.uniform(0.5, 2, m), rng.uniform(0, 6, m), rng.uniform(0.5, 1.5, m)
+    sig = lambda t: error_signals(_sines(t, n - 1, wy, py, ay).ravel(), _sines(t, n, wd, pd, ad), k, 7.0, n, m)
+    h = 1e-5
+    for t in (0.3, 1.7, 4.0):
+        es_dot = (sig(t + h).es - sig(t - h).es) / (2 * h)
+        e_n = _sines(t, n, wd, pd, ad)[n] - _sines(t, n, wy, py, ay)[n]
+        assert_allclose(sig(t).es_bar, es_dot - e_n, rtol=1e-6, atol=1e-6)
+        assert_allclose(sig(t).E, _sines(t, n - 1, wd, pd, ad) - _sines(t, n - 1, wy, py, ay), rtol=1e-13, atol=1e-13)
+
+
+@pytest.mark.parametrize("n", sorted(ORDERS))
+def test_tau_makes_es_decay_at_gamma_and_e_follow_the_hurwitz_poles(n, rng):
+    """eq. (31): if x_n' = tau exactly (every other term cancelled), e_s(t) = e_s(0) e^(-gamma t), and e -> 0 at the
+    slowest root of s^(n-1) + k_(n-2) s^(n-2) + ... + k_0 (here -1, -2 or -3)."""
+    m, k, gamma = 2, np.array(ORDERS[n]), 5.0
+    wd, pd, ad = rng.uniform(0.5, 2, m), rng.uniform(0, 6, m), rng.uniform(0.5, 1.5, m)
+    Yd = lambda t: _sines(t, n, wd, pd, ad)
+    sig = lambda t, x: error_signals(x, Yd(t), k, gamma, n, m)
+    f = lambda t, x: np.concatenate((x[m:], sig(t, x).tau))
     x = rng.standard_normal(n * m)
-    Yd = rng.standard_normal((n + 1, m))
-    sig = error_signals(x, Yd, k, 7.0, n, m)
-    E = Yd[:n] - x.reshape(n, m)
-    assert_allclose(sig.es, E[2] + 5.0 * E[1] + 6.0 * E[0])
-    assert_allclose(sig.es_bar, 5.0 * E[2] + 6.0 * E[1])  # e_s' - e''' = k1 e'' + k0 e'
-    assert_allclose(sig.tau, Yd[3] + 7.0 * sig.es + sig.es_bar)
+    es0 = sig(0.0, x).es
+    h, steps = 1e-3, 8000
+    for i in range(steps):
+        x = rk4_step(f, i * h, x, h)
+        if (i + 1) % 1000 == 0:
+            t = (i + 1) * h
+            assert_allclose(sig(t, x).es, es0 * np.exp(-gamma * t), rtol=1e-6, atol=1e-10)  # atol: cancellation in e_s of O(1) terms
+    slowest = -max(np.roots(np.r_[1.0, k[::-1]]).real) if n > 2 else k[0]
+    assert np.abs(sig(steps * h, x).E[0]).max() < 50 * np.exp(-slowest * steps * h) * (1 + np.abs(es0).max())
 
 
 # ---- references
@@ -140,21 +175,19 @@ def test_smooth_step_levels_and_continuity(smooth):
     _fd_check(ref, smooth, [1.3, 2.2, 2.9])
 
 
-# ---- plant eq. (52), transcribed independently here
+# ---- plant eq. (52), transcribed independently (conftest.eq52_terms)
 def test_chen2014_plant_matches_eq52(rng):
     p = Chen2014Plant()
     for _ in range(20):
-        x11, x12, x21, x22 = x = rng.uniform(-2, 2, 4)
+        x = rng.uniform(-2, 2, 4)
         t = rng.uniform(0, 25)
         u = rng.standard_normal(2)
-        F = [(1 + x11 ** 2) * x21 + x12 * np.exp(-0.5 * x22), np.sin(x11 * x22) + x21 * x12 ** 2]
-        G = [[-1 + np.cos(x12 * x22) + np.sin(x11 * x22), 1], [1 - np.exp(x12 * x22), 1 - x12 * x22 * np.exp(-x11 * x21)]]
-        dF = [0.2 * np.sin(0.1 * x11 * x21) + 0.3 * np.sin(0.2 * x12 * x22), 0.2 * np.sin(0.1 * x12 * x21) + 0.3 * np.sin(0.2 * x11 * x22)]
-        d = [0.2 * np.sin(0.5 * x11 * x22) + 0.3 * np.sin(0.2 * np.sqrt(t) * x12 * x21),
-             0.3 * np.sin(0.25 * x12 * x21) + 0.2 * np.sin(0.2 * np.sqrt(t + 1) * x11 * x22)]
+        F, G, dF, d = eq52_terms(x, t)
         dx = p.dynamics(t, x, u)
-        assert_allclose(dx[:2], [x21, x22], rtol=0, atol=0)
-        assert_allclose(dx[2:], np.array(F) + np.array(G) @ u + np.array(dF) + np.array(d), rtol=1e-13)
+        assert_allclose(dx[:2], x[2:], rtol=0, atol=0)
+        assert_allclose(dx[2:], F + G @ u + dF + d, rtol=1e-13)
+        assert_allclose(p.F(x), F, rtol=1e-14)
+        assert_allclose(p.G(x), G, rtol=1e-14)
 
 
 def test_chen2014_G_is_singular_somewhere():

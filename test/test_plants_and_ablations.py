@@ -12,13 +12,16 @@ from numpy.testing import assert_allclose
 from dobc_ros import sim
 from dobc_ros.core.build import build_controller, build_model, build_plant
 from dobc_ros.core.config import load_params_file, validate
-from dobc_ros.core.controller import error_signals, regularised_inverse
+from dobc_ros.core.controller import regularised_inverse
 from dobc_ros.core.errors import ConfigError, SingularGainError
 from dobc_ros.core.integrate import rk4_step
 from dobc_ros.core.plant_library import ArmParameters, NearSingularPlant, ThirdOrderPlant, TwoLinkArm, TwoLinkArmVertical
 from dobc_ros.core.plants import BUILTIN_PLANTS, Chen2014Plant, Plant, check_plant, make_plant
 from dobc_ros.core.records import read_csv
 from dobc_ros.core.simulate import simulate
+from dobc_ros.exit_codes import ExitCode
+
+from conftest import eq52_terms
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "config"
@@ -45,23 +48,34 @@ def _com_positions(p: ArmParameters, q):
     return p1, pe
 
 
+def _inertia_from_geometry(p: ArmParameters, q, payload: float = 1.0):
+    """M(q) = m1 J1^T J1 + me Je^T Je + I1 e1 e1^T + Ie (1,1)(1,1)^T, J from the link geometry (finite differences),
+    with the end-effector's me and Ie multiplied by ``payload``."""
+    J1 = _fd(lambda qq: _com_positions(p, qq)[0], q)
+    Je = _fd(lambda qq: _com_positions(p, qq)[1], q)
+    return p.m1 * J1.T @ J1 + payload * (p.me * Je.T @ Je + p.Ie * np.ones((2, 2))) + p.I1 * np.diag([1.0, 0.0])
+
+
 @pytest.mark.parametrize("factor", [1.0, 1.2])
 def test_arm_inertia_is_the_kinetic_energy_hessian(rng, factor):
-    """M(q) = m1 J1^T J1 + me Je^T Je + I1 e1 e1^T + Ie (1,1)(1,1)^T with J from the link geometry (finite differences)."""
-    p = ArmParameters().scaled_payload(factor)
+    p = ArmParameters()
     for _ in range(5):
         q = rng.uniform(-np.pi, np.pi, 2)
-        J1 = _fd(lambda qq: _com_positions(p, qq)[0], q)
-        Je = _fd(lambda qq: _com_positions(p, qq)[1], q)
-        M = p.m1 * J1.T @ J1 + p.me * Je.T @ Je + p.I1 * np.diag([1.0, 0.0]) + p.Ie * np.ones((2, 2))
-        assert_allclose(p.M(q), M, rtol=1e-8, atol=1e-8)
-        assert_allclose(p.M(q), p.M(q).T, rtol=0, atol=0)
-        assert np.linalg.eigvalsh(p.M(q)).min() > 0
+        M = p.scaled_payload(factor).M(q)
+        assert_allclose(M, _inertia_from_geometry(p, q, factor), rtol=1e-8, atol=1e-8)
+        assert_allclose(M, M.T, rtol=0, atol=0)
+        assert np.linalg.eigvalsh(M).min() > 0
 
 
-def test_arm_slotine_li_constants():
-    p = ArmParameters()
-    assert_allclose([p.a1, p.a2, p.a3, p.a4], [3.34, 0.97, 1.2 * np.cos(np.pi / 6), 0.6], rtol=1e-12)
+def test_default_arm_is_slotine_and_li_example(rng):
+    """The default arm is that of Slotine & Li (Applied Nonlinear Control, ex. 9.2): M11 = a1 + 2 a3 cos q2 + 2 a4 sin q2,
+    M12 = a2 + a3 cos q2 + a4 sin q2, M22 = a2 with their a = (3.34, 0.97, 1.04, 0.6) (a3 = 1.2 cos 30 deg)."""
+    a1, a2, a3, a4 = 3.34, 0.97, 1.2 * np.cos(np.pi / 6), 0.6
+    for _ in range(5):
+        q = rng.uniform(-np.pi, np.pi, 2)
+        c, s_ = np.cos(q[1]), np.sin(q[1])
+        book = np.array([[a1 + 2 * a3 * c + 2 * a4 * s_, a2 + a3 * c + a4 * s_], [a2 + a3 * c + a4 * s_, a2]])
+        assert_allclose(ArmParameters().M(q), book, rtol=1e-12)
 
 
 def test_arm_mdot_minus_2c_is_skew_and_gravity_is_grad_v(rng):
@@ -109,9 +123,11 @@ def test_arm_dynamics_are_eq3_with_dG(rng):
     plant = TwoLinkArmVertical(model_error=0.3)
     q, qd = x[:2], x[2:]
     tr = plant.true
-    expect = np.linalg.solve(tr.M(q), u - tr.C(q, qd) @ qd - tr.gravity(q) + plant.torque_disturbance(t))
+    tau_d = [0.5 * np.sin(2 * t) + 0.3 * np.sin(0.7 * t + 1), 0.4 * np.sin(1.5 * t) + 0.2 * np.cos(3 * t)]  # the docstring's
+    expect = np.linalg.solve(tr.M(q), u - tr.C(q, qd) @ qd - tr.gravity(q) + tau_d)
     assert_allclose(plant.dynamics(t, x, u)[2:], expect, rtol=1e-12)
-    assert_allclose([tr.me, tr.Ie], [2.0 * 1.3, 0.25 * 1.3])
+    # the true arm is the nominal one with a payload (me, Ie) 1 + model_error = 1.3 times heavier
+    assert_allclose(tr.M(q), _inertia_from_geometry(ArmParameters(), q, 1.3), rtol=1e-8, atol=1e-8)
     nominal = TwoLinkArmVertical()
     assert_allclose(nominal.F(x) + nominal.G(x) @ u, np.linalg.solve(nominal.model.M(q), u - nominal.model.C(q, qd) @ qd - nominal.model.gravity(q)))
     assert np.all(nominal.delta_F(x) == 0) and np.all(nominal.delta_G(x) == 0)
@@ -127,17 +143,17 @@ def test_plant_parameters_refused_where_unused():
         build_plant(values)
 
 
-def test_chen2014_unchanged_by_the_new_parameters(rng):
-    a, b = Chen2014Plant(), Chen2014Plant(disturbance_frequency_scale=1.0)
-    x, u = rng.uniform(-1, 1, 4), rng.uniform(-1, 1, 2)
-    assert np.array_equal(a.dynamics(2.0, x, u), b.dynamics(2.0, x, u))
-    assert np.array_equal(a.true_lumped(x, 2.0), a.delta_F(x) + a.d(x, 2.0))
-
-
-def test_disturbance_frequency_scale_scales_time_of_d(rng):
-    x = rng.uniform(-1, 1, 4)
-    p = Chen2014Plant(uncertainty_gain=0.0, disturbance_frequency_scale=2.0)
-    assert_allclose(p.true_lumped(x, 1.5), p.d(x, 3.0))
+@pytest.mark.parametrize("c,cd,scale", [(1.0, 1.0, 1.0), (0.0, 1.0, 2.0), (0.5, 2.0, 0.7)])
+def test_chen2014_parameters_scale_the_terms_of_eq52(rng, c, cd, scale):
+    """x_n' = F + G u + c dF + cd d(x, scale t), each term transcribed from eq. (52) independently (conftest.eq52_terms);
+    the defaults (1, 1, 1) are eq. (52) itself."""
+    p = Chen2014Plant(uncertainty_gain=c, disturbance_gain=cd, disturbance_frequency_scale=scale)
+    for _ in range(10):
+        x, u, t = rng.uniform(-1, 1, 4), rng.uniform(-1, 1, 2), rng.uniform(0, 20)
+        F, G, dF, _ = eq52_terms(x, t)
+        d = eq52_terms(x, scale * t)[3]
+        assert_allclose(p.dynamics(t, x, u)[2:], F + G @ u + c * dF + cd * d, rtol=1e-13, atol=1e-15)
+        assert_allclose(p.true_lumped(x, t), c * dF + cd * d, rtol=1e-13, atol=1e-15)
 
 
 # --------------------------------------------------------------------------- near-singular and third-order
@@ -173,24 +189,21 @@ def test_near_singular_model_reads_gain_determinant():
     assert_allclose(np.linalg.det(build_plant(values).G(np.zeros(4))), values["gain_determinant"])
 
 
-def test_third_order_plant_structure(rng):
+def test_third_order_plant_is_its_documented_equations(rng):
+    """The chain x1' = x2, x2' = x3 and x3' = F + G u + dF + d with each term transcribed from the class docstring;
+    det G >= 1.38 everywhere (e_s, es_bar and tau of order 3: test_core_small's property tests with n = 3)."""
     plant = ThirdOrderPlant()
     for _ in range(20):
-        x, u = rng.uniform(-3, 3, 6), rng.uniform(-2, 2, 2)
+        x11, x12, x21, x22, x31, x32 = x = rng.uniform(-3, 3, 6)
+        u, t = rng.uniform(-2, 2, 2), rng.uniform(0, 10)
+        F = [-x11 - 1.5 * x21 - x31 + 0.5 * np.sin(x12), -0.8 * x12 - x22 - 1.2 * x32 + 0.3 * x11 * x21]
+        G = np.array([[2 + 0.5 * np.cos(x11), 0.4], [0.3 * np.sin(x12), 1.5 + 0.5 * np.cos(x22)]])
+        dF = [0.3 * np.sin(x21 * x12) + 0.2 * x31 * np.cos(x11), 0.2 * np.sin(x11 + x32)]
+        d = [0.4 * np.sin(t) + 0.2 * np.sin(3 * t), 0.3 * np.cos(2 * t) + 0.1 * x21 * np.sin(t)]
         assert np.linalg.det(plant.G(x)) >= 1.38 - 1e-12
-        dx = plant.dynamics(0.7, x, u)
-        assert_allclose(dx[:4], x[2:])
-        assert_allclose(dx[4:], plant.F(x) + plant.G(x) @ u + plant.delta_F(x) + plant.d(x, 0.7))
-
-
-def test_third_order_error_signals_use_both_k(rng):
-    x, Yd = rng.standard_normal(6), rng.standard_normal((4, 2))
-    k0, k1, gamma = 4.0, 6.0, 2.0
-    s = error_signals(x, Yd, np.array([k0, k1]), gamma, 3, 2)
-    E = Yd[:3] - x.reshape(3, 2)
-    assert_allclose(s.es, E[2] + k1 * E[1] + k0 * E[0])          # eq. (28)
-    assert_allclose(s.es_bar, k1 * E[2] + k0 * E[1])             # eq. (29)
-    assert_allclose(s.tau, Yd[3] + gamma * s.es + s.es_bar)      # eq. (31)
+        dx = plant.dynamics(t, x, u)
+        assert_allclose(dx[:4], x[2:], rtol=0, atol=0)
+        assert_allclose(dx[4:], np.add(F, G @ u) + np.add(dF, d), rtol=1e-13, atol=1e-14)
 
 
 @pytest.mark.parametrize("name", ["manipulator.yaml", "near_singular.yaml", "third_order.yaml"])
@@ -239,10 +252,10 @@ def test_plant_terms_checked_at_build(monkeypatch):
 def test_dobc_sim_refuses_mismatched_plant(tmp_path, capsys):
     cfg = tmp_path / "c.yaml"
     cfg.write_text((CONFIG / "third_order.yaml").read_text().replace("plant: third_order_2dof", "plant: two_link_arm"))
-    assert sim.command(str(cfg), "sampled", 0.1, str(tmp_path / "o.csv"), quiet=True) == sim.EXIT_ERROR
+    assert sim.command(str(cfg), "sampled", 0.1, str(tmp_path / "o.csv"), quiet=True) == ExitCode.ERROR
     assert "plant 'two_link_arm' has n=2, m=2 but the parameters say n=3, m=2" in capsys.readouterr().err
     cfg.write_text((CONFIG / "manipulator.yaml").read_text().replace("plant: two_link_arm", "plant: chen2014_eq52"))
-    assert sim.command(str(cfg), "sampled", 0.1, str(tmp_path / "o.csv"), quiet=True) == sim.EXIT_ERROR
+    assert sim.command(str(cfg), "sampled", 0.1, str(tmp_path / "o.csv"), quiet=True) == ExitCode.ERROR
     assert "plant 'chen2014_eq52' has no parameter model_error" in capsys.readouterr().err
 
 
@@ -282,7 +295,7 @@ def test_docs_show_the_example_plugin_verbatim():
 
 def test_plugin_selected_by_plant_parameter_in_dobc_sim(plugin, tmp_path):
     out = tmp_path / "run.csv"
-    assert sim.command(str(EXAMPLE / "pendulum.yaml"), "sampled", 3.0, str(out), quiet=True) == sim.EXIT_OK
+    assert sim.command(str(EXAMPLE / "pendulum.yaml"), "sampled", 3.0, str(out), quiet=True) == ExitCode.OK
     cols, data = read_csv(out)
     assert cols[:3] == ["t", "x1_1", "x2_1"] and data.shape == (3001, len(cols))
     e = data[:, cols.index("e_1")]
@@ -321,7 +334,7 @@ def test_plugin_with_wrong_orders_or_broken_import_is_refused(tmp_path, monkeypa
             make_plant("broken", 2, 1)
         cfg = tmp_path / "c.yaml"
         cfg.write_text((EXAMPLE / "pendulum.yaml").read_text())
-        assert sim.command(str(cfg), "sampled", 0.1, str(tmp_path / "o.csv"), quiet=True) == sim.EXIT_ERROR
+        assert sim.command(str(cfg), "sampled", 0.1, str(tmp_path / "o.csv"), quiet=True) == ExitCode.ERROR
         assert "F(x) has shape (2,)" in capsys.readouterr().err
     finally:
         sys.modules.pop("dobc_pendulum", None)
@@ -379,15 +392,17 @@ def test_computed_torque_is_section5_without_observer_and_fuzzy():
     ref = _traj(_arm(use_observer=False, use_fuzzy=False))
     assert np.array_equal(_xu(ct), _xu(ref))
     assert np.all(ct.column("w_norm") == 0.0)
-    values = _arm(scheme="computed_torque")
+    # on the nominal model, with a vanishing delta, computed torque makes x'' = y_d'' + Kd e' + Kp e (Kd = k0 + gamma,
+    # Kp = k0 gamma): the tracking error obeys e'' + Kd e' + Kp e = 0 whatever Dhat and W say
+    values = _arm(scheme="computed_torque", delta=1e-12)
     ctrl, model = build_controller(values), build_model(values)
     x, Yd = np.array([0.1, -0.2, 0.3, 0.0]), np.array([[0.2, 0.1], [0.0, 0.3], [1.0, -1.0]])
     out = ctrl.law(x, Yd, np.array([50.0, -50.0]))
-    assert_allclose(out.ur, -model.F(x) + out.signals.tau, rtol=1e-13)  # u_r = -F + y_d'' + gamma e_s + k_0 e'
-    assert_allclose(out.v, regularised_inverse(model.G(x), values["delta"]) @ out.ur, rtol=1e-13)
+    assert np.array_equal(out.v, ctrl.law(x, Yd, np.zeros(2)).v)
     E = Yd[:2] - x.reshape(2, 2)
     k0, g = values["k"][0], values["gamma"]
-    assert_allclose(out.signals.tau, Yd[2] + (k0 + g) * E[1] + k0 * g * E[0], rtol=1e-13)  # Kd = k0 + gamma, Kp = k0 gamma
+    e_dd = Yd[2] - (model.F(x) + model.G(x) @ out.v)
+    assert_allclose(e_dd + (k0 + g) * E[1] + k0 * g * E[0], 0.0, atol=1e-8)
 
 
 def test_section4_uses_the_exact_inverse():
