@@ -1,7 +1,8 @@
-"""The one table both launchers are generated from: which nodes run, and with which arguments.
+"""The one table both launchers are generated from: which processes and nodes run, with which arguments.
 
 ``dobc-launch`` (no ROS distro needed) and ``launch/dobc.launch.py`` (for a
-ROS 2 distro) both call :func:`node_table`, so they cannot disagree.
+ROS 2 distro) both call :func:`node_table` (and the launch file
+:func:`processes` and :func:`parameter_overrides`), so they cannot disagree.
 """
 
 from __future__ import annotations
@@ -11,6 +12,12 @@ from dataclasses import dataclass, field
 NODE_NAMES = ("plant_simulator", "disturbance_observer", "adaptive_fuzzy_controller", "reference_generator")
 PACKAGE = "dobc_ros"
 DEFAULT_NAMESPACE = "/dobc"
+#: the node whose exit ends a run (at ``stop_time``, or when the loop diverges)
+PLANT = "plant_simulator"
+#: the executable that runs the four nodes in one process (:mod:`dobc_ros.nodes.composed`)
+COMPOSED = "composed"
+#: the scenario run when no config is given: ``share/dobc_ros/config/<this>`` of the installed package
+DEFAULT_CONFIG_NAME = "paper_sec5_working.yaml"
 
 
 @dataclass
@@ -19,6 +26,25 @@ class NodeEntry:
 
     name: str
     parameters: dict[str, object] = field(default_factory=dict)
+
+
+@dataclass
+class Process:
+    """One OS process of a run.
+
+    Attributes
+    ----------
+    executable : str
+        The console script in ``lib/dobc_ros`` (what ``ros2 run dobc_ros <executable>`` starts).
+    nodes : list of NodeEntry
+        The nodes it creates: one, or the four of :data:`COMPOSED`.
+    ends_run : bool
+        Its exit ends the run (the plant's process); the exit of any other one before that is a failure.
+    """
+
+    executable: str
+    nodes: list[NodeEntry]
+    ends_run: bool
 
 
 def node_table(mode: str, duration: float, recorders: int = 0) -> list[NodeEntry]:
@@ -31,10 +57,42 @@ def node_table(mode: str, duration: float, recorders: int = 0) -> list[NodeEntry
     entries = []
     for name in NODE_NAMES:
         params: dict[str, object] = {"time_mode": mode}
-        if name == "plant_simulator":
+        if name == PLANT:
             params["stop_time"] = float(duration)
             params["start_after_subscribers"] = 3 + recorders
         elif mode == "lockstep":
             params["use_sim_time"] = True
         entries.append(NodeEntry(name, params))
     return entries
+
+
+def processes(mode: str, duration: float, recorders: int = 0, composed: bool = False,
+              external_plant: bool = False) -> list[Process]:
+    """The processes of a run: one per node of :func:`node_table`, or the one :data:`COMPOSED` process.
+
+    ``external_plant`` leaves the plant simulator out (a robot or another
+    simulator publishes the state, and ``/clock`` in lockstep); then no process
+    ends the run by itself.
+
+    Raises
+    ------
+    ValueError
+        ``composed`` with ``external_plant`` (the composed process always creates the plant).
+    """
+    if composed and external_plant:
+        raise ValueError("composed and external_plant exclude each other: the composed process always runs the plant")
+    entries = node_table(mode, duration, recorders)
+    if composed:
+        return [Process(COMPOSED, entries, ends_run=True)]
+    return [Process(e.name, [e], ends_run=e.name == PLANT) for e in entries if not (external_plant and e.name == PLANT)]
+
+
+def parameter_overrides(entries: list[NodeEntry], namespace: str = DEFAULT_NAMESPACE) -> dict[str, object]:
+    """The launcher's parameters as a ROS 2 parameters-file document, keyed by each node's full name.
+
+    Given after the user's file (``--params-file USER --params-file THIS``): rcl
+    lets a node-specific key of the user's file beat a wildcard (``-p``, or a
+    launch ``Node``'s dict without a name), but not an exact key given later.
+    """
+    ns = "/" + namespace.strip("/") if namespace.strip("/") else ""
+    return {f"{ns}/{e.name}": {"ros__parameters": dict(e.parameters)} for e in entries}

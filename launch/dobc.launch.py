@@ -1,35 +1,121 @@
-"""ROS 2 launch file for the four dobc_ros nodes (for users with a ROS 2 distro).
+"""ROS 2 launch file for the dobc_ros nodes (for users with a ROS 2 distro).
 
-    ros2 launch dobc_ros dobc.launch.py config:=/path/params.yaml mode:=lockstep duration:=25.0
+    ros2 launch dobc_ros dobc.launch.py                              # the default scenario, 25 s lockstep
+    ros2 launch dobc_ros dobc.launch.py config:=/path/params.yaml mode:=realtime duration:=10
+    ros2 launch dobc_ros dobc.launch.py composed:=true                # the four nodes in one process
+    ros2 launch dobc_ros dobc.launch.py external_plant:=true          # every node but the plant simulator
+    ros2 launch dobc_ros dobc.launch.py --show-args                   # every argument, documented
 
-It is generated from the same node table as ``dobc-launch``
-(:func:`dobc_ros.launch_table.node_table`); record with ``ros2 bag record -a``.
+It runs what ``dobc-launch`` runs: the processes, nodes and launcher
+parameters come from :mod:`dobc_ros.launch_table` (:func:`~dobc_ros.launch_table.processes`,
+:func:`~dobc_ros.launch_table.parameter_overrides`), given to each node after
+the user's file, as ``dobc-launch`` does. Record with ``ros2 bag record -a``.
+
+How it ends: the plant's exit ends the launch (the other nodes get SIGINT).
+At ``stop_time`` (exit 0) the launch exits 0. If the plant exits with another
+code (3: the loop diverged), or any other node exits while the run is up, the
+launch logs that process's name and code and exits 1: ``ros2 launch``
+returns what ``LaunchService.run()`` returns, which is 0 or 1 (1 when an
+exception was raised in the launch), so the plant's own code cannot be passed
+through; ``dobc-launch`` passes it through. With ``external_plant:=true`` no
+process ends the run by itself: it runs until Ctrl-C, or a node exits.
 """
 
+import contextlib
 import os
+import tempfile
 
+import yaml
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import DeclareLaunchArgument, OpaqueFunction, RegisterEventHandler, Shutdown
+from launch.event_handlers import OnProcessExit, OnShutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from dobc_ros.launch_table import DEFAULT_NAMESPACE, PACKAGE, node_table
+from dobc_ros.exit_codes import ExitCode
+from dobc_ros.launch_table import DEFAULT_CONFIG_NAME, DEFAULT_NAMESPACE, PACKAGE, parameter_overrides, processes
 
 
-def _nodes(context, *args, **kwargs):
+class RunFailed(RuntimeError):
+    """Raised in the launch to end it with exit status 1 (the only non-zero status ``LaunchService.run()`` returns)."""
+
+
+def _describe(code):
+    try:
+        return f"code {code}: {ExitCode(code).name.lower()}"
+    except ValueError:
+        return f"code {code}" if code >= 0 else f"signal {-code}"
+
+
+def _on_exit(name, ends_run):
+    """The OnProcessExit callback of process ``name``: Shutdown at a clean end, RunFailed at a failure."""
+
+    def handle(event, context):
+        if context.is_shutdown:
+            return None  # stopped by the launch (Ctrl-C, or the plant's end): nothing more to do
+        if ends_run and event.returncode == 0:
+            return [Shutdown(reason=f"{name} finished (stop_time reached)")]
+        what = "ended the run" if ends_run else "exited while the run was up"
+        raise RunFailed(f"{name} {what} with {_describe(event.returncode)}")
+
+    return handle
+
+
+def _remove(path):
+    with contextlib.suppress(FileNotFoundError):
+        os.unlink(path)
+
+
+def _flag(context, name):
+    value = LaunchConfiguration(name).perform(context).strip().lower()
+    if value not in ("true", "false"):
+        raise RunFailed(f"{name}:={value!r}: give true or false")
+    return value == "true"
+
+
+def _processes(context, *args, **kwargs):
     config = LaunchConfiguration("config").perform(context)
     mode = LaunchConfiguration("mode").perform(context)
-    duration = float(LaunchConfiguration("duration").perform(context))
-    return [Node(package=PACKAGE, executable=e.name, name=e.name, namespace=DEFAULT_NAMESPACE, output="screen",
-                 parameters=[config, e.parameters]) for e in node_table(mode, duration)]
+    namespace = LaunchConfiguration("namespace").perform(context)
+    try:
+        duration = float(LaunchConfiguration("duration").perform(context))
+        table = processes(mode, duration, composed=_flag(context, "composed"),
+                          external_plant=_flag(context, "external_plant"))
+    except ValueError as exc:
+        raise RunFailed(str(exc)) from None
+    # the launcher's own values, keyed by each node's full name (as dobc-launch passes them)
+    fd, overrides = tempfile.mkstemp(prefix="dobc-launch-", suffix=".yaml")
+    with os.fdopen(fd, "w") as fh:
+        yaml.safe_dump(parameter_overrides([n for p in table for n in p.nodes], namespace), fh)
+    actions = [RegisterEventHandler(OnShutdown(on_shutdown=lambda event, ctx: _remove(overrides)))]
+    for proc in table:
+        # a one-node process is named after its node; the composed process names its four nodes itself
+        name = {"name": proc.nodes[0].name} if len(proc.nodes) == 1 else {}
+        node = Node(package=PACKAGE, executable=proc.executable, namespace=namespace, output="screen",
+                    parameters=[config, overrides], **name)
+        actions += [node, RegisterEventHandler(OnProcessExit(target_action=node,
+                                                             on_exit=_on_exit(proc.executable, proc.ends_run)))]
+    return actions
 
 
 def generate_launch_description():
-    default = os.path.join(get_package_share_directory(PACKAGE), "config", "paper_sec5_working.yaml")
+    default_config = os.path.join(get_package_share_directory(PACKAGE), "config", DEFAULT_CONFIG_NAME)
     return LaunchDescription([
-        DeclareLaunchArgument("config", default_value=default, description="ROS 2 parameters file"),
-        DeclareLaunchArgument("mode", default_value="lockstep", description="lockstep or realtime"),
-        DeclareLaunchArgument("duration", default_value="25.0", description="simulated seconds (0 = until stopped)"),
-        OpaqueFunction(function=_nodes),
+        DeclareLaunchArgument("config", default_value=default_config,
+                              description="ROS 2 parameters file of the scenario (default: the installed package's "
+                                          "default scenario)"),
+        DeclareLaunchArgument("mode", default_value="lockstep", choices=["lockstep", "realtime"],
+                              description="lockstep: the plant advances once every node has answered (sim time); "
+                                          "realtime: wall-clock rate"),
+        DeclareLaunchArgument("duration", default_value="25.0",
+                              description="simulated seconds: the plant's stop_time, whose end ends the launch"),
+        DeclareLaunchArgument("composed", default_value="false", choices=["true", "false"],
+                              description="run the four nodes in one process (ros2 run dobc_ros composed): "
+                                          "faster, but a fault of one node ends all four"),
+        DeclareLaunchArgument("external_plant", default_value="false", choices=["true", "false"],
+                              description="run every node but the plant simulator (a robot or another simulator "
+                                          "is the plant); the launch then runs until Ctrl-C"),
+        DeclareLaunchArgument("namespace", default_value=DEFAULT_NAMESPACE, description="namespace of the nodes"),
+        OpaqueFunction(function=_processes),
     ])
