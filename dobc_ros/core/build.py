@@ -17,6 +17,7 @@ from .fuzzy import FuzzySystem
 from .observer import DisturbanceObserver
 from .plants import Plant, make_plant
 from .reference import SmoothStep, SumOfSines
+from .robots import robot_parameters, true_plant_name
 
 
 def period(values: Mapping[str, Any]) -> float:
@@ -27,19 +28,24 @@ def period(values: Mapping[str, Any]) -> float:
 def build_plant(values: Mapping[str, Any]) -> Plant:
     """The true plant (with its uncertainty, disturbance and plant-specific parameters).
 
+    It is ``true_plant`` when that is set (e.g. ``mujoco``, with ``plant: urdf`` the
+    controller's model; :mod:`dobc_ros.core.robots`), else ``plant``.
     Its terms are checked once at ``initial_state`` (:func:`dobc_ros.core.plants.check_plant`).
     """
     n, m = int(values["n"]), int(values["m"])
     x0 = np.asarray(values["initial_state"], dtype=float)
-    return make_plant(values["plant"], n, m, x0=x0 if x0.size == n * m else None,
+    name = true_plant_name(values)
+    return make_plant(name, n, m, x0=x0 if x0.size == n * m else None,
                       uncertainty_gain=values["uncertainty_gain"], disturbance_gain=values["disturbance_gain"],
                       disturbance_frequency_scale=values["disturbance_frequency_scale"],
-                      model_error=values["model_error"], gain_determinant=values["gain_determinant"])
+                      model_error=values["model_error"], gain_determinant=values["gain_determinant"],
+                      **robot_parameters(name, values))
 
 
 def build_model(values: Mapping[str, Any]) -> Plant:
     """The controller's and observer's model: only ``F`` and ``G`` are used from it (``gain_determinant`` is part of ``G``)."""
-    return make_plant(values["plant"], int(values["n"]), int(values["m"]), gain_determinant=values["gain_determinant"])
+    return make_plant(values["plant"], int(values["n"]), int(values["m"]), gain_determinant=values["gain_determinant"],
+                      **robot_parameters(values["plant"], values))
 
 
 def observer_gain(values: Mapping[str, Any]) -> np.ndarray:

@@ -42,7 +42,7 @@ class ParamSpec:
     """One parameter.
 
     ``kind`` is one of ``"double"``, ``"integer"``, ``"string"``, ``"bool"``,
-    ``"double_array"``. ``low``/``high`` bound scalars or every array element
+    ``"double_array"``, ``"string_array"``. ``low``/``high`` bound scalars or every array element
     (inclusive unless ``strict``). ``choices`` limits strings.
     """
 
@@ -113,6 +113,20 @@ SCHEMA: dict[str, ParamSpec] = {s.name: s for s in [
     _spec("step_end", "double_array", [0.5, -0.5], "Smooth step: levels after, length m.", (REFERENCE,)),
     _spec("step_time", "double", 1.0, "Smooth step: start time.", (REFERENCE,), low=0.0, unit="s"),
     _spec("step_rise", "double", 2.0, "Smooth step: rise time.", (REFERENCE,), low=0.0, strict_low=True, unit="s"),
+    # robots (dobc_ros.core.robots, docs/ROBOTS.md)
+    _spec("true_plant", "string", "", "The plant the simulator steps; empty: plant itself. Any plant name, or mujoco (MuJoCo stepping mjcf_file), while plant stays the controller's model (e.g. urdf).", (PLANT,), True),
+    _spec("urdf_file", "string", "", "plant urdf: path of the URDF of the nominal model (or give robot_description).", (PLANT, OBSERVER, CONTROLLER), True),
+    _spec("robot_description", "string", "", "plant urdf: the URDF XML itself (as robot_state_publisher takes it), instead of urdf_file.", (PLANT, OBSERVER, CONTROLLER), True),
+    # `joints` (string_array) is dobc_ros.core.robots.JOINTS_SPEC, added here once nodes/common.py declares string arrays
+    _spec("gravity", "double_array", [0.0, 0.0, -9.81], "plant urdf: gravity in the URDF's root frame, 3 entries.", (PLANT, OBSERVER, CONTROLLER), True, unit="m/s^2"),
+    _spec("mjcf_file", "string", "", "true_plant mujoco: path of the MJCF; one <motor> per joint of joints, in that order, and no other actuator.", (PLANT,), True),
+    _spec("use_mjcf_timestep", "bool", False, "true_plant mujoco: true steps MuJoCo with the MJCF's <option timestep>; false overrides it with integration_step.", (PLANT,), True),
+    _spec("wrench_body", "string", "", "true_plant mujoco: body the external wrench acts on (MuJoCo xfrc_applied, at its centre of mass); empty: none.", (PLANT,), True),
+    _spec("wrench", "double_array", [0.0, 0.0, 0.0, 0.0, 0.0, 0.0], "true_plant mujoco: [f_x, f_y, f_z, tau_x, tau_y, tau_z] in the world frame, times disturbance_gain.", (PLANT,), True, unit="N, N m"),
+    _spec("wrench_profile", "string", "constant", "true_plant mujoco: constant (from wrench_start on), sinusoid (wrench sin(wrench_frequency (t - wrench_start)) from wrench_start on) or pulse (on [wrench_start, wrench_start + wrench_duration)).", (PLANT,), True, choices=("constant", "sinusoid", "pulse")),
+    _spec("wrench_frequency", "double", 1.0, "true_plant mujoco: angular frequency of the sinusoid profile.", (PLANT,), True, low=0.0, unit="rad/s"),
+    _spec("wrench_start", "double", 0.0, "true_plant mujoco: time the wrench starts.", (PLANT,), True, low=0.0, unit="s"),
+    _spec("wrench_duration", "double", 0.0, "true_plant mujoco: length of the pulse profile.", (PLANT,), True, low=0.0, unit="s"),
 ]}
 
 
@@ -215,6 +229,10 @@ def coerce(spec: ParamSpec, value: Any) -> Any:
         if not isinstance(value, str):
             raise ConfigError(f"{name} must be a string, got {value!r}")
         return value
+    if kind == "string_array":
+        if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
+            raise ConfigError(f"{name} must be a list of strings, got {value!r}")
+        return list(value)
     # double_array
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         value = [value]
@@ -230,7 +248,7 @@ def check_scalar(spec: ParamSpec, value: Any) -> None:
         if spec.choices and value not in spec.choices:
             raise ConfigError(f"{name} must be one of {', '.join(spec.choices)}; got {value!r}")
         return
-    if spec.kind == "bool":
+    if spec.kind in ("bool", "string_array"):
         return
     vals = np.atleast_1d(np.asarray(value, dtype=float))
     if vals.size and not np.all(np.isfinite(vals)) and not name.startswith("saturation_"):
@@ -354,7 +372,9 @@ def cross_check(values: Mapping[str, Any], names: Iterable[str], changed: Iterab
     if "step_start" in names and values["reference_type"] == "smooth_step" and due(*_REFERENCE_INPUTS):
         _require_len(values, "step_start", m, "m")
         _require_len(values, "step_end", m, "m")
-    return warnings
+    from .robots import robot_cross_check  # the robot parameters' conditions (late import: robots imports the plants)
+
+    return warnings + robot_cross_check(values, names)
 
 
 def validate(values: Mapping[str, Any], names: Iterable[str] | None = None) -> tuple[dict[str, Any], list[str]]:

@@ -105,7 +105,11 @@ class PlantStepper:
 
 
 def build_plant_stepper(values: Mapping[str, Any], plant: Plant) -> PlantStepper:
-    """PlantStepper from parameters."""
+    """PlantStepper from parameters; a plant with its own integrator (``make_stepper``, e.g. MuJoCo) makes its own."""
+    own = getattr(plant, "make_stepper", None)
+    if own is not None:
+        stepper: PlantStepper = own(values)
+        return stepper
     T = 1.0 / float(values["control_rate"])
     H = float(values["integration_step"])
     return PlantStepper(plant, np.asarray(values["saturation_lower"]), np.asarray(values["saturation_upper"]),
