@@ -20,12 +20,12 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 import numpy as np
-import yaml
 from numpy.typing import NDArray
 
 from .core.config import load_params_file, validate
 from .core.errors import ConfigError, DobcError
 from .core.metrics import Metrics, compute_metrics
+from .core.params_file import parse_value_text
 from .core.records import columns_of
 from .core.simulate import MODES, simulate
 
@@ -38,35 +38,22 @@ ENGINES = ("local", "dask")
 
 # --------------------------------------------------------------------------- overrides
 
-def _number(v: Any) -> Any:
-    """YAML 1.1 reads ``1e-4`` as a string: make such strings numbers."""
-    if isinstance(v, str):
-        try:
-            return float(v)
-        except ValueError:
-            return v
-    if isinstance(v, list):
-        return [_number(e) for e in v]
-    return v
-
-
 def parse_override(text: str) -> tuple[str, Any]:
-    """``"KEY=VALUE"`` -> ``(KEY, value)``; VALUE is read as YAML (``false``, ``[1, 2]``, ``1e-4``).
+    """``"KEY=VALUE"`` -> ``(KEY, value)``; VALUE is typed as rcl types ``-p KEY:=VALUE`` (``false``, ``[1, 2]``, ``1e-4``).
 
     Raises
     ------
     ConfigError
-        No ``=`` or an empty key.
+        No ``=``, an empty key, or a value rcl would refuse (``[1, 2.0]``).
     """
     key, sep, raw = text.partition("=")
     key = key.strip()
     if not sep or not key:
         raise ConfigError(f"override {text!r} is not KEY=VALUE")
     try:
-        value = yaml.safe_load(raw)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"override {text!r}: value is not valid YAML: {exc}") from None
-    return key, _number(value)
+        return key, parse_value_text(raw)
+    except ConfigError as exc:
+        raise ConfigError(f"override {text!r}: {exc}") from None
 
 
 @dataclass
@@ -202,22 +189,37 @@ def _star(args: tuple[Callable[..., R], tuple[Any, ...]]) -> R:
     return fn(*a)
 
 
-def map_local(fn: Callable[..., R], jobs: Sequence[tuple[Any, ...]], workers: int) -> list[R]:
+#: ``done(result)``: called in the caller's process as each job finishes (a progress bar)
+Done = Callable[[Any], None]
+
+
+def _each(results: Iterable[R], done: Done | None) -> list[R]:
+    out = []
+    for r in results:
+        out.append(r)
+        if done is not None:
+            done(r)
+    return out
+
+
+def map_local(fn: Callable[..., R], jobs: Sequence[tuple[Any, ...]], workers: int, done: Done | None = None) -> list[R]:
     """``[fn(*job) for job in jobs]`` on ``workers`` local processes (``1``: in this process).
 
     The pool uses the ``spawn`` start method, so workers import dobc_ros afresh
-    (entry-point plants included) and no state of the caller leaks in.
+    (entry-point plants included) and no state of the caller leaks in. ``done``
+    is called with each result, in input order, as soon as it and those before it are in.
     """
     if workers < 1:
         raise DobcError(f"--workers must be >= 1, got {workers}")
     if workers == 1 or len(jobs) <= 1:
-        return [fn(*job) for job in jobs]
+        return _each((fn(*job) for job in jobs), done)
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx) as pool:
-        return list(pool.map(_star, [(fn, job) for job in jobs]))
+        return _each(pool.map(_star, [(fn, job) for job in jobs]), done)
 
 
-def map_dask(fn: Callable[..., R], jobs: Sequence[tuple[Any, ...]], workers: int, address: str | None = None) -> list[R]:
+def map_dask(fn: Callable[..., R], jobs: Sequence[tuple[Any, ...]], workers: int, address: str | None = None,
+             done: Done | None = None) -> list[R]:
     """The same as :func:`map_local` on a Dask cluster (``dask.distributed``).
 
     Parameters
@@ -238,24 +240,24 @@ def map_dask(fn: Callable[..., R], jobs: Sequence[tuple[Any, ...]], workers: int
         raise DobcError("--engine dask needs dask.distributed: pip install 'dobc_ros[dask]'") from None
     if address:
         with Client(address) as client:
-            return _dask_gather(client, fn, jobs)
+            return _dask_gather(client, fn, jobs, done)
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
             Client(cluster) as client:
-        return _dask_gather(client, fn, jobs)
+        return _dask_gather(client, fn, jobs, done)
 
 
-def _dask_gather(client: Any, fn: Callable[..., R], jobs: Sequence[tuple[Any, ...]]) -> list[R]:
+def _dask_gather(client: Any, fn: Callable[..., R], jobs: Sequence[tuple[Any, ...]], done: Done | None) -> list[R]:
     futures = client.map(_star, [(fn, job) for job in jobs], pure=False)
-    return list(client.gather(futures))
+    return _each((f.result() for f in futures), done)
 
 
 def run_jobs(fn: Callable[..., R], jobs: Sequence[tuple[Any, ...]], workers: int, engine: str = "local",
-             address: str | None = None) -> list[R]:
-    """Dispatch to :func:`map_local` or :func:`map_dask`."""
+             address: str | None = None, done: Done | None = None) -> list[R]:
+    """Dispatch to :func:`map_local` or :func:`map_dask`; ``done(result)`` after each job, in input order."""
     if engine == "local":
-        return map_local(fn, jobs, workers)
+        return map_local(fn, jobs, workers, done)
     if engine == "dask":
-        return map_dask(fn, jobs, workers, address)
+        return map_dask(fn, jobs, workers, address, done)
     raise DobcError(f"engine must be one of {ENGINES}, got {engine!r}")
 
 

@@ -14,8 +14,10 @@ Writes into ``-o DIR``: ``errors.png`` (``|e_j|`` on a log scale, every run),
 saturation time), and with ``--save-runs`` each run's CSV record.
 
 Layers as in :mod:`dobc_ros.sim`: :func:`main` parses, :func:`command` runs and
-turns errors into a one-line message and an exit code. Exit codes: 0 done
-(diverged runs are results: their row says so), 1 bad input, 2 usage.
+turns errors into a one-line message and an exit code. Exit codes
+(:class:`dobc_ros.exit_codes.ExitCode`): 0 done (diverged runs are results:
+their row says so), 1 bad input, 2 usage. On a terminal a bar counts the runs
+as they finish (unless ``--quiet``).
 """
 
 from __future__ import annotations
@@ -33,8 +35,8 @@ from .batch import Case, CaseResult, default_workers, fmt_num, fmt_overrides, fm
 from .core.errors import ConfigError, DobcError, error_line
 from .core.records import columns_of, write_csv
 from .core.simulate import MODES
-
-EXIT_OK, EXIT_ERROR, EXIT_USAGE = 0, 1, 2
+from .exit_codes import ExitCode
+from .progress import Bar, wanted
 
 #: ``--ablations``: (suffix, overrides) applied to each configuration
 ABLATIONS: tuple[tuple[str, dict[str, Any]], ...] = (
@@ -205,7 +207,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a parameter in every run (repeatable)")
     p.add_argument("--workers", type=int, default=default_workers(), help="local worker processes (default: all cores)")
     p.add_argument("--save-runs", action="store_true", help="also write each run's CSV record")
-    p.add_argument("--quiet", "-q", action="store_true", help="print nothing on success")
+    p.add_argument("--quiet", "-q", action="store_true", help="print nothing on success (and no progress bar)")
     return p
 
 
@@ -219,7 +221,9 @@ def command(configs: Sequence[str], output: str, duration: float = 25.0, mode: s
         if not 0 <= transient < duration:
             raise DobcError(f"--transient must be in [0, duration), got {transient}")
         cases = build_cases(configs, common, ablations)
-        results = run_jobs(_job, [(c, mode, duration, transient) for c in cases], workers)
+        with Bar(len(cases), "dobc-compare", "run", wanted(quiet)) as bar:
+            results = run_jobs(_job, [(c, mode, duration, transient) for c in cases], workers,
+                               done=lambda r: bar.advance(1, f"{r.label}: {r.status}"))
         out = Path(output)
         out.mkdir(parents=True, exist_ok=True)
         md = metrics_markdown(results, duration, transient, mode)
@@ -233,11 +237,11 @@ def command(configs: Sequence[str], output: str, duration: float = 25.0, mode: s
                 write_csv(out / f"run_{k + 1:02d}.csv", r.columns, r.data)
     except (DobcError, OSError) as exc:
         print(error_line("dobc-compare", exc), file=sys.stderr)
-        return EXIT_ERROR
+        return ExitCode.ERROR
     if not quiet:
         print(md, end="")
         print(f"-> {out}/metrics.md, metrics.csv, errors.png, inputs.png")
-    return EXIT_OK
+    return ExitCode.OK
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -6,9 +6,13 @@ faster, but a fault of one node ends them all (and ``--respawn`` restarts all fo
 Layers: :func:`main` (argparse) -> :func:`command` (prints, returns the exit
 code) -> :class:`Launch` (raises :class:`LaunchError`).
 
-Exit codes: 0 the run completed, 1 bad input or a node failed to start,
-2 usage, 3 the plant diverged, 4 a node died during the run (and was not
-respawned), 130 interrupted (Ctrl-C / SIGTERM). With ``--respawn`` a node that
+Without ``--config`` it runs the default scenario (:func:`dobc_ros.configs.default_config`)
+and says which config it used. On a terminal, a lockstep run draws a progress bar
+of the plant's simulated time, read from ``/clock`` (:class:`ClockProgress`).
+
+Exit codes (:class:`dobc_ros.exit_codes.ExitCode`): 0 the run completed, 1 bad
+input or a node failed to start, 2 usage, 3 the plant diverged, 4 a node died
+during the run (and was not respawned), 130 interrupted (Ctrl-C / SIGTERM). With ``--respawn`` a node that
 dies is started again with the same arguments (the plant too in real time; in
 lockstep a restarted plant would restart /clock at 0, so a dead plant ends the
 run there). No child outlives the launcher:
@@ -28,12 +32,15 @@ import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
+from .configs import DEFAULT_CONFIG, config_or_default
 from .core.config import load_params_file, validate
 from .core.errors import DobcError
+from .exit_codes import ExitCode
 from .launch_table import DEFAULT_NAMESPACE, node_table
+from .progress import Bar, wanted
 
-EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_DIVERGED, EXIT_NODE_DIED, EXIT_INTERRUPTED = 0, 1, 2, 3, 4, 130
 #: the largest ROS_DOMAIN_ID the DDS port mapping allows (ROS 2 recommends 0..101)
 MAX_DOMAIN_ID = 232
 RECORDER = "recorder"
@@ -137,15 +144,17 @@ class Launch:
         for name in [COMPOSED] if self.composed else self.entries:
             self._spawn(name, self._cmd(name))
 
-    def wait(self, timeout: float) -> int:
+    def wait(self, timeout: float, progress: ClockProgress | None = None) -> int:
         """Supervise until the plant exits; returns the exit code of the run."""
         end = time.monotonic() + timeout
         while time.monotonic() < end:
+            if progress is not None:
+                progress.show()
             plant = self.procs[self.plant].poll()
             if plant is not None and not (self.respawn and self.mode == "realtime" and plant not in (0, 1, 3)):
                 if plant not in (0, 1, 3):
                     print(f"dobc-launch: {self.plant} died (code {plant}); ending the run", file=sys.stderr)
-                return {0: EXIT_OK, 3: EXIT_DIVERGED}.get(plant, EXIT_NODE_DIED if plant != 1 else EXIT_ERROR)
+                return {0: ExitCode.OK, 3: ExitCode.DIVERGED}.get(plant, ExitCode.NODE_DIED if plant != 1 else ExitCode.ERROR)
             for name, p in list(self.procs.items()):
                 code = p.poll()
                 if code is None or (name == self.plant and plant is None):
@@ -158,7 +167,7 @@ class Launch:
                     self._spawn(name, self._cmd(name))
                     continue
                 print(f"dobc-launch: {name} died (code {code}); ending the run", file=sys.stderr)
-                return EXIT_NODE_DIED
+                return ExitCode.NODE_DIED
             time.sleep(0.05)
         raise LaunchError(f"the run did not finish within {timeout:g} s of wall time")
 
@@ -186,6 +195,71 @@ class Launch:
             self._overrides.unlink(missing_ok=True)
 
 
+class ClockProgress:
+    """A progress bar of a lockstep run, fed by the plant's ``/clock`` (the simulated time).
+
+    Lockstep time exists only in the plant, which publishes it on ``/clock``
+    every sample; a best-effort, keep-last-1 subscription in a thread of the
+    launcher is the one honest signal of how far the run is that needs no
+    change in the nodes. It runs only when the bar is drawn (a terminal, not
+    ``--quiet``), in the children's domain and discovery range, and leaves
+    rclpy's signal handlers out (the launcher handles Ctrl-C itself). Its cost,
+    measured on the 2-core development host, is in docs/PERFORMANCE.md's notes
+    of the launcher.
+    """
+
+    def __init__(self, duration: float, rate: float, env: dict[str, str]) -> None:
+        import threading
+
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+        from rclpy.signals import SignalHandlerOptions
+        from rosgraph_msgs.msg import Clock  # type: ignore[import-untyped]
+
+        for var in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY"):
+            if var in env:
+                os.environ[var] = env[var]
+            else:
+                os.environ.pop(var, None)
+        self.duration, self.rate = duration, rate
+        self.t = 0.0
+        self.bar = Bar(int(round(duration * rate)), "dobc-launch lockstep", "step", True)
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("dobc_launch_progress", context=self.context, enable_rosout=False,
+                                      start_parameter_services=False)
+        qos = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=1)
+        self.node.create_subscription(Clock, "/clock", self._on_clock, qos)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self) -> None:
+        try:
+            self.executor.spin()
+        except Exception:  # noqa: BLE001 - the context was shut down under it: the bar just stops
+            pass
+
+    def _on_clock(self, msg: Any) -> None:
+        self.t = msg.clock.sec + 1e-9 * msg.clock.nanosec
+
+    def show(self) -> None:
+        """Draw the newest simulated time (called from the launcher's supervision loop)."""
+        self.bar.update_to(round(self.t * self.rate), f"t={self.t:.2f}/{self.duration:g} s")
+
+    def close(self) -> None:
+        """Stop the subscription and finish the bar's line."""
+        self.show()
+        self.bar.close()
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        if self.context.ok():
+            self.context.shutdown()
+        self.thread.join(timeout=2.0)
+
+
 def _post(cmd: list[str], env: dict[str, str]) -> None:
     p = subprocess.run(cmd, env=env, capture_output=True, text=True)
     if p.returncode != 0:
@@ -194,37 +268,44 @@ def _post(cmd: list[str], env: dict[str, str]) -> None:
         print(p.stdout.strip())
 
 
-def command(config: str, mode: str, duration: float, record: str | None = None, plots: str | None = None,
+def command(config: str | None, mode: str, duration: float, record: str | None = None, plots: str | None = None,
             csv: str | None = None, domain_id: int | None = None, network: bool = False, respawn: bool = False,
-            timeout: float | None = None, logdir: str | None = None, composed: bool = False) -> int:
-    """Run the node suite; print errors as one line; return the exit code."""
+            timeout: float | None = None, logdir: str | None = None, composed: bool = False, quiet: bool = False) -> int:
+    """Run the node suite (``config`` None: the default scenario); print errors as one line; return the exit code."""
     try:
         if not duration > 0:
             raise LaunchError(f"--duration must be > 0, got {duration}")
-        validate(load_params_file(config))
+        config = config_or_default(config, "dobc-launch", quiet)
+        values, _ = validate(load_params_file(config, DEFAULT_NAMESPACE))
         tmp = None
         if (plots or csv) and not record:
             tmp = tempfile.mkdtemp(prefix="dobc-bag-")
             record = str(Path(tmp) / "bag")
         launch = Launch(config, mode, duration, record, domain_id, network, respawn, logdir=logdir, composed=composed)
         limit = timeout if timeout is not None else 60.0 + (30.0 if mode == "lockstep" else 2.0) * duration
-        code = EXIT_INTERRUPTED
+        code: int = ExitCode.INTERRUPTED
 
         def on_term(signum: int, frame: object) -> None:
             raise KeyboardInterrupt
 
         previous = signal.signal(signal.SIGTERM, on_term)
+        progress = None
         try:
             launch.start()
-            code = launch.wait(limit)
+            if mode == "lockstep" and wanted(quiet):
+                progress = ClockProgress(duration, float(values["control_rate"]), launch.env)
+            code = launch.wait(limit, progress)
         except KeyboardInterrupt:
-            code = EXIT_INTERRUPTED
+            code = ExitCode.INTERRUPTED
         finally:
+            if progress is not None:
+                progress.close()
             launch.stop()
             signal.signal(signal.SIGTERM, previous)
-        outcome = {EXIT_OK: "completed", EXIT_DIVERGED: "diverged", EXIT_INTERRUPTED: "interrupted"}.get(code, "failed")
+        outcomes: dict[int, str] = {ExitCode.OK: "completed", ExitCode.DIVERGED: "diverged", ExitCode.INTERRUPTED: "interrupted"}
+        outcome = outcomes.get(code, "failed")
         print(f"dobc-launch: run {outcome} ({mode}, {duration:g} s){' -> ' + record if record and not tmp else ''}")
-        if record and code in (EXIT_OK, EXIT_DIVERGED):
+        if record and code in (ExitCode.OK, ExitCode.DIVERGED):
             if csv:
                 _post([sys.executable, "-m", "msg_tools.cli", "bag", "export", record, "-o", csv], launch.env)
             if plots:
@@ -232,7 +313,7 @@ def command(config: str, mode: str, duration: float, record: str | None = None, 
         return code
     except DobcError as exc:
         print(f"dobc-launch: error: {exc}", file=sys.stderr)
-        return EXIT_ERROR
+        return ExitCode.ERROR
 
 
 def _domain_id(text: str) -> int:
@@ -247,7 +328,7 @@ def _domain_id(text: str) -> int:
 
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="dobc-launch", description="Run the four dobc_ros nodes as separate processes (or, with --composed, in one).")
-    p.add_argument("--config", required=True, help="ROS 2 parameters YAML file")
+    p.add_argument("--config", help=f"ROS 2 parameters YAML file (default: the installed {DEFAULT_CONFIG})")
     p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep")
     p.add_argument("--duration", type=float, default=25.0, help="simulated seconds (default 25)")
     p.add_argument("--record", metavar="BAG", help="record every topic into this rosbag2 (MCAP) folder")
@@ -260,6 +341,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--log-dir", help="write each node's output to DIR/<node>.log")
     p.add_argument("--composed", action="store_true",
                    help="run the four nodes in one process (faster; no fault isolation between them)")
+    p.add_argument("--quiet", "-q", action="store_true", help="no progress bar and no 'using config' line")
     return p
 
 
@@ -267,7 +349,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Console entry point."""
     a = parser().parse_args(argv)
     return command(a.config, a.mode, a.duration, a.record, a.plots, a.csv, a.domain_id, a.network, a.respawn,
-                   a.timeout, a.log_dir, a.composed)
+                   a.timeout, a.log_dir, a.composed, a.quiet)
 
 
 if __name__ == "__main__":

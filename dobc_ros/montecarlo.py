@@ -22,7 +22,10 @@ A run succeeds when it completes without diverging (state within
 is a pure function of its seed, so the engine and the worker count do not change
 any number.
 
-Exit codes: 0 done, 1 bad input, 2 usage.
+Without a config it runs the default scenario (:func:`dobc_ros.configs.default_config`).
+On a terminal a bar counts the runs of the batch as they finish (unless ``--quiet``).
+
+Exit codes (:class:`dobc_ros.exit_codes.ExitCode`): 0 done, 1 bad input, 2 usage.
 """
 
 from __future__ import annotations
@@ -38,11 +41,12 @@ from typing import Any
 import numpy as np
 
 from .batch import ENGINES, default_workers, fmt_num, load_case, parse_override, run_case, run_jobs
+from .configs import DEFAULT_CONFIG, config_or_default
 from .core.config import validate
 from .core.errors import ConfigError, DobcError, error_line
 from .core.simulate import MODES
-
-EXIT_OK, EXIT_ERROR, EXIT_USAGE = 0, 1, 2
+from .exit_codes import ExitCode
+from .progress import Bar, wanted
 
 #: name -> (low, high) of each perturbation factor (``x0_offset``: additive)
 DEFAULT_RANGES: dict[str, tuple[float, float]] = {
@@ -179,10 +183,18 @@ def _parse_range_value(item: str) -> str:
 
 def run_set(base: Mapping[str, Any], seeds: Sequence[int], ranges: Mapping[str, tuple[float, float]], mode: str,
             duration: float, transient: float, threshold: float, workers: int = 1, engine: str = "local",
-            address: str | None = None) -> list[RunRecord]:
-    """Every run of ``seeds``, in order, on the chosen engine."""
+            address: str | None = None, show_progress: bool = False) -> list[RunRecord]:
+    """Every run of ``seeds``, in order, on the chosen engine (with one progress bar for the batch if ``show_progress``)."""
     jobs = [(dict(base), i, s, dict(ranges), mode, duration, transient, threshold) for i, s in enumerate(seeds)]
-    return run_jobs(run_one, jobs, workers, engine, address)
+    ok = 0
+
+    with Bar(len(jobs), "dobc-montecarlo", "run", show_progress) as bar:
+        def done(r: RunRecord) -> None:
+            nonlocal ok
+            ok += r.success
+            bar.advance(1, f"{ok} succeeded")
+
+        return run_jobs(run_one, jobs, workers, engine, address, done)
 
 
 # --------------------------------------------------------------------------- reports
@@ -260,7 +272,7 @@ def write_histogram(path: Path, records: Sequence[RunRecord], threshold: float, 
 def parser() -> argparse.ArgumentParser:
     """The argument parser."""
     p = argparse.ArgumentParser(prog="dobc-montecarlo", description="Monte-Carlo robustness of one configuration (reproducible from --seed).")
-    p.add_argument("config", help="ROS 2 parameters file")
+    p.add_argument("config", nargs="?", help=f"ROS 2 parameters file (default: the installed {DEFAULT_CONFIG})")
     p.add_argument("--runs", type=int, default=20, help="number of runs (default 20)")
     p.add_argument("--seed", type=int, default=0, help="master seed S (default 0)")
     p.add_argument("--only-seed", type=int, metavar="SEED", help="run only the run with this per-run seed (as printed), and with -o write its record and figures")
@@ -275,11 +287,11 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a parameter of the base configuration")
     p.add_argument("--worst", type=int, default=5, help="how many worst cases to list (default 5)")
     p.add_argument("--output", "-o", metavar="DIR", help="write summary.md, runs.csv and max_error_hist.png here")
-    p.add_argument("--quiet", "-q", action="store_true", help="print nothing on success")
+    p.add_argument("--quiet", "-q", action="store_true", help="print nothing on success (and no progress bar)")
     return p
 
 
-def command(config: str, runs: int = 20, seed: int = 0, only_seed: int | None = None, workers: int = 1, engine: str = "local",
+def command(config: str | None, runs: int = 20, seed: int = 0, only_seed: int | None = None, workers: int = 1, engine: str = "local",
             scheduler: str | None = None, duration: float = 10.0, mode: str = "sampled", transient: float = 5.0,
             threshold: float = 0.05, ranges: Sequence[str] = (), common: Sequence[str] = (), worst: int = 5,
             output: str | None = None, quiet: bool = False) -> int:
@@ -296,9 +308,11 @@ def command(config: str, runs: int = 20, seed: int = 0, only_seed: int | None = 
         if not 0 <= seed < 2**63 or (only_seed is not None and not 0 <= only_seed < 2**63):
             raise DobcError("seeds must be non-negative integers")
         rng_ranges = parse_ranges([_parse_range_value(r) for r in ranges])
+        config = config_or_default(config, "dobc-montecarlo", quiet)
         base = load_case(config, dict(parse_override(s) for s in common)).values
         seeds = [only_seed] if only_seed is not None else run_seeds(seed, runs)
-        records = run_set(base, seeds, rng_ranges, mode, duration, transient, threshold, workers, engine, scheduler)
+        records = run_set(base, seeds, rng_ranges, mode, duration, transient, threshold, workers, engine, scheduler,
+                          wanted(quiet))
         md = summary_markdown(records, config, seed, rng_ranges, duration, transient, threshold, mode, worst)
         if output:
             out = Path(output)
@@ -311,7 +325,7 @@ def command(config: str, runs: int = 20, seed: int = 0, only_seed: int | None = 
                 write_histogram(out / "max_error_hist.png", records, threshold, f"{Path(config).stem}: {len(records)} runs, seed {seed}")
     except (DobcError, OSError) as exc:
         print(error_line("dobc-montecarlo", exc), file=sys.stderr)
-        return EXIT_ERROR
+        return ExitCode.ERROR
     if not quiet:
         if only_seed is not None:
             r = records[0]
@@ -319,7 +333,7 @@ def command(config: str, runs: int = 20, seed: int = 0, only_seed: int | None = 
                   f"{'success' if r.success else 'FAILURE'}; perturbation {r.perturbation}")
         else:
             print(md, end="")
-    return EXIT_OK
+    return ExitCode.OK
 
 
 def _write_single(out: Path, base: Mapping[str, Any], record: RunRecord, mode: str, duration: float, transient: float) -> None:

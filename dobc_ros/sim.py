@@ -4,49 +4,79 @@ Layers: :func:`main` parses arguments, :func:`command` runs and turns the
 package's errors into a one-line message and an exit code, and the core
 (:func:`dobc_ros.core.simulate.simulate`) raises.
 
-Exit codes: 0 completed, 1 bad input (config, arguments' values, files),
-2 usage error (argparse), 3 diverged (the CSV holds every sample up to the last
-finite one).
+Without ``--config`` it runs the default scenario (:func:`dobc_ros.configs.default_config`,
+``paper_sec5_working.yaml`` as installed) and says so; on a terminal it draws a
+progress bar (:mod:`dobc_ros.progress`) unless ``--quiet``.
+
+Exit codes (:class:`dobc_ros.exit_codes.ExitCode`): 0 completed, 1 bad input
+(config, arguments' values, files), 2 usage error (argparse), 3 diverged (the
+CSV holds every sample up to the last finite one).
 """
 
 from __future__ import annotations
 
 import argparse
+import inspect
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
+from .configs import DEFAULT_CONFIG, config_or_default
 from .core.config import load_params_file, validate
 from .core.errors import DobcError, error_line
 from .core.records import write_csv
-from .core.simulate import ENGINES, MODES, simulate
-
-EXIT_OK, EXIT_ERROR, EXIT_USAGE, EXIT_DIVERGED = 0, 1, 2, 3
+from .core.simulate import ENGINES, MODES, SimResult, simulate
+from .exit_codes import ExitCode
+from .progress import Bar, wanted
 
 
 def parser() -> argparse.ArgumentParser:
     """The argument parser."""
     p = argparse.ArgumentParser(prog="dobc-sim", description="Simulate the Chen-Chen-Wu (2014) DOBC adaptive fuzzy closed loop without ROS.")
-    p.add_argument("--config", required=True, help="ROS 2 parameters YAML file (the one the nodes load with --params-file)")
+    p.add_argument("--config", help="ROS 2 parameters YAML file (the one the nodes load with --params-file); "
+                                    f"default: the installed {DEFAULT_CONFIG}")
     p.add_argument("--mode", choices=MODES, default="sampled", help="continuous: laws inside the ODE (the paper); sampled: the node suite's discrete loop (default)")
     p.add_argument("--duration", type=float, default=25.0, help="simulated time [s] (default 25)")
     p.add_argument("--step", type=float, help="RK4 step H [s]; overrides integration_step")
     p.add_argument("--rate", type=float, help="control/record rate [Hz]; overrides control_rate")
     p.add_argument("--output", "-o", default="run.csv", help="CSV output path (default run.csv)")
     p.add_argument("--plots", metavar="DIR", help="write Figures 1-6 and metrics.md into DIR")
-    p.add_argument("--quiet", "-q", action="store_true", help="print nothing on success")
+    p.add_argument("--quiet", "-q", action="store_true", help="print nothing on success (and no progress bar)")
     p.add_argument("--engine", choices=ENGINES, default="python",
                    help="numba: the sampled loop compiled (needs numba; falls back to python where it does not cover "
                         "the configuration, and says so)")
     return p
 
 
-def command(config: str, mode: str, duration: float, output: str, step: float | None = None,
+def _simulate_with_bar(values: Mapping[str, Any], mode: str, duration: float, engine: str, show: bool) -> SimResult:
+    """:func:`simulate`, with a bar of the simulated time when ``show`` and the core reports progress.
+
+    The bar needs ``simulate(..., progress=callback)`` (``callback(t)`` with the
+    simulated time [s], called every few samples); with a core that has no such
+    argument the run is the same and draws no bar.
+    """
+    rate = float(values["control_rate"])
+    steps = int(round(duration * rate))
+    reports = "progress" in inspect.signature(simulate).parameters
+    with Bar(steps, f"dobc-sim {mode}", "step", show and reports) as bar:
+        if not bar.active:
+            return simulate(values, mode, duration, engine)
+
+        def progress(t: float) -> None:
+            bar.update_to(round(t * rate), f"t={t:.2f}/{duration:g} s")
+
+        run: Callable[..., SimResult] = simulate
+        return run(values, mode, duration, engine, progress=progress)
+
+
+def command(config: str | None, mode: str, duration: float, output: str, step: float | None = None,
             rate: float | None = None, plots: str | None = None, quiet: bool = False, engine: str = "python") -> int:
-    """Run one simulation; print errors as one line; return the exit code."""
+    """Run one simulation (``config`` None: the default scenario); print errors as one line; return the exit code."""
     try:
         if not duration > 0:
             raise DobcError(f"--duration must be > 0, got {duration}")
+        config = config_or_default(config, "dobc-sim", quiet)
         params = load_params_file(config)
         if step is not None:
             params["integration_step"] = step
@@ -55,7 +85,7 @@ def command(config: str, mode: str, duration: float, output: str, step: float | 
         values, warnings = validate(params)
         for w in warnings:
             print(f"warning: {w}", file=sys.stderr)
-        result = simulate(values, mode, duration, engine)
+        result = _simulate_with_bar(values, mode, duration, engine, wanted(quiet))
         if result.engine.startswith("python ("):
             print(f"note: engine {result.engine}", file=sys.stderr)
         write_csv(output, result.columns, result.data)
@@ -71,13 +101,13 @@ def command(config: str, mode: str, duration: float, output: str, step: float | 
                 (Path(plots) / "metrics.md").write_text(md)
     except (DobcError, OSError) as exc:
         print(error_line("dobc-sim", exc), file=sys.stderr)
-        return EXIT_ERROR
+        return ExitCode.ERROR
     if result.divergence is not None:
         print(f"{result.divergence} (CSV keeps {len(result.data)} samples up to t={result.data[-1, 0]:.6g})", file=sys.stderr)
-        return EXIT_DIVERGED
+        return ExitCode.DIVERGED
     if not quiet:
         print(f"completed {duration:g} s in {mode} mode: {len(result.data)} samples -> {output}")
-    return EXIT_OK
+    return ExitCode.OK
 
 
 def main(argv: Sequence[str] | None = None) -> int:

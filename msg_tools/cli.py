@@ -19,7 +19,9 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from .errors import EXIT_ERROR, EXIT_OK, EXIT_USAGE, ToolError, UsageError
+from dobc_ros.exit_codes import ExitCode
+
+from .errors import ToolError, UsageError
 from .graph import DEFAULT_TIMEOUT, RosSession
 
 PROG = "msg-tools"
@@ -37,9 +39,9 @@ def _reports_errors(fn: Callable[..., int]) -> Callable[..., int]:
             return exc.exit_code
         except OSError as exc:
             print(f"{PROG}: error: {exc.filename or ''}{': ' if exc.filename else ''}{exc.strerror or exc}", file=sys.stderr)
-            return EXIT_ERROR
+            return ExitCode.ERROR
         except KeyboardInterrupt:
-            return EXIT_OK
+            return ExitCode.OK
 
     return wrapper
 
@@ -54,7 +56,7 @@ def topic_list(show_types: bool = False, spin_time: float = 1.0, include_hidden:
     with RosSession() as s:
         for line in list_topics(s, show_types, spin_time, include_hidden):
             print(line)
-    return EXIT_OK
+    return ExitCode.OK
 
 
 @_reports_errors
@@ -65,7 +67,7 @@ def topic_echo(topic: str, once: bool = False, csv: bool = False, field: str | N
 
     with RosSession() as s:
         echo(s, topic, once=once, csv=csv, field=field, timeout=timeout, truncate_length=truncate_length)
-    return EXIT_OK
+    return ExitCode.OK
 
 
 @_reports_errors
@@ -76,7 +78,7 @@ def topic_hz(topic: str, window: int = 10000, duration: float | None = None, tim
     HzStats(window)  # a bad window is an error before any waiting
     with RosSession() as s:
         hz(s, topic, window=window, duration=duration, timeout=timeout)
-    return EXIT_OK
+    return ExitCode.OK
 
 
 # ------------------------------------------------------------------ bag
@@ -96,7 +98,7 @@ def bag_record(output: str | None, topics: Sequence[str] = (), all_topics: bool 
         raise ToolError(f"{output} exists already; not overwriting")
     with RosSession() as s:
         record(s, output, None if all_topics else list(topics), duration=duration, timeout=timeout)
-    return EXIT_OK
+    return ExitCode.OK
 
 
 @_reports_errors
@@ -105,7 +107,7 @@ def bag_info(bag: str) -> int:
     from .bag import info
 
     print(info(bag))
-    return EXIT_OK
+    return ExitCode.OK
 
 
 @_reports_errors
@@ -115,7 +117,7 @@ def bag_export(bag: str, output: str, namespace: str | None = None) -> int:
 
     rows = export(bag, output, namespace)
     print(f"exported {rows} samples -> {output}")
-    return EXIT_OK
+    return ExitCode.OK
 
 
 @_reports_errors
@@ -125,7 +127,7 @@ def bag_plot(bag: str, outdir: str, config: str | None = None, namespace: str | 
 
     for path in plot(bag, outdir, config, namespace):
         print(f"wrote {path}")
-    return EXIT_OK
+    return ExitCode.OK
 
 
 # ------------------------------------------------------------------ param
@@ -138,7 +140,7 @@ def param_list(node: str, timeout: float = DEFAULT_TIMEOUT) -> int:
     with RosSession() as s:
         for name in ParamClient(s, node, timeout).names():
             print(f"  {name}")
-    return EXIT_OK
+    return ExitCode.OK
 
 
 @_reports_errors
@@ -148,7 +150,7 @@ def param_get(node: str, name: str, timeout: float = DEFAULT_TIMEOUT) -> int:
 
     with RosSession() as s:
         print(format_get(get(ParamClient(s, node, timeout), name)))
-    return EXIT_OK
+    return ExitCode.OK
 
 
 @_reports_errors
@@ -160,9 +162,9 @@ def param_set(node: str, name: str, value: str, timeout: float = DEFAULT_TIMEOUT
         ok, reason = set_from_text(ParamClient(s, node, timeout), name, value)
     if ok:
         print("Set parameter successful" + (f": {reason}" if reason else ""))
-        return EXIT_OK
+        return ExitCode.OK
     print("Setting parameter failed" + (f": {reason}" if reason else ""), file=sys.stderr)
-    return EXIT_ERROR
+    return ExitCode.ERROR
 
 
 @_reports_errors
@@ -176,7 +178,7 @@ def param_dump(node: str, output: str | None = None, timeout: float = DEFAULT_TI
         print(text)
     else:
         Path(output).write_text(text)
-    return EXIT_OK
+    return ExitCode.OK
 
 
 @_reports_errors
@@ -191,7 +193,7 @@ def param_load(node: str, file: str, timeout: float = DEFAULT_TIMEOUT) -> int:
     for name, ok, reason in results:
         line = f"Set parameter {name} {'successful' if ok else 'failed'}" + (f": {reason}" if reason else "")
         print(line, file=sys.stdout if ok else sys.stderr)
-    return EXIT_OK if all(ok for _, ok, _ in results) else EXIT_ERROR
+    return ExitCode.OK if all(ok for _, ok, _ in results) else ExitCode.ERROR
 
 
 # ------------------------------------------------------------------ arguments
@@ -303,7 +305,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = parser().parse_args(argv)
     except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
-        return exc.code if isinstance(exc.code, int) else EXIT_USAGE
+        return exc.code if isinstance(exc.code, int) else ExitCode.USAGE
     return int(args.run(args))
 
 

@@ -2,26 +2,24 @@
 
 The cores (:mod:`msg_tools.topic`, :mod:`msg_tools.bag`, :mod:`msg_tools.param`)
 raise these; :mod:`msg_tools.cli` turns them into one line on stderr and an
-exit code (:attr:`ToolError.exit_code`).
+exit code (:attr:`ToolError.exit_code`, one of :class:`dobc_ros.exit_codes.ExitCode`).
 """
 
 from __future__ import annotations
 
-EXIT_OK = 0
-EXIT_ERROR = 1
-EXIT_USAGE = 2
+from dobc_ros.exit_codes import ExitCode
 
 
 class ToolError(Exception):
     """A command failed; the message is the one-line reason."""
 
-    exit_code = EXIT_ERROR
+    exit_code: int = ExitCode.ERROR
 
 
 class UsageError(ToolError):
     """An argument has an invalid value (a malformed topic or node name, a bad number ...)."""
 
-    exit_code = EXIT_USAGE
+    exit_code: int = ExitCode.USAGE
 
 
 class NotFoundError(ToolError):

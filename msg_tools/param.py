@@ -6,15 +6,16 @@ string), then adapted to the parameter's declared type (from
 ``describe_parameters``): an integer for a double parameter, or integers for
 a double array, are sent as doubles. ``dump`` writes the ROS 2 parameters file
 ``<fully qualified node>: ros__parameters: ...`` that ``load`` and
-``--params-file`` read; ``load`` applies the sections of a file that match the
-node (``/**``, ``/**/name``, ``/ns/*`` ... wildcards as rcl matches them;
-exact names after wildcards, so they win) and skips read-only parameters whose
-value would not change, so a dump loads back onto the node it came from.
+``--params-file`` read; ``load`` reads a file with the reader the nodes' rcl
+rules are implemented in (:mod:`dobc_ros.core.params_file`: rcl's typing, and
+the sections that match the node, ``/**``, ``/**/name``, ``/ns/*`` ..., applied
+in file order, a later one winning, as rclpy applies them) and skips read-only
+parameters whose value would not change, so a dump loads back onto the node it
+came from.
 """
 
 from __future__ import annotations
 
-import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -22,6 +23,9 @@ from typing import Any
 import yaml
 from rcl_interfaces.msg import Parameter as ParameterMsg  # type: ignore[import-untyped]
 from rcl_interfaces.msg import ParameterType, ParameterValue
+
+from dobc_ros.core import params_file
+from dobc_ros.core.errors import ConfigError
 
 from .errors import NotFoundError, ToolError, UsageError
 from .graph import DEFAULT_TIMEOUT, RosSession, absolute_name
@@ -137,38 +141,19 @@ def dump_text(node: str, values: Mapping[str, Any]) -> str:
     return yaml.safe_dump({node: {"ros__parameters": nest(values)}}, default_flow_style=False)
 
 
-def _pattern(key: str) -> re.Pattern[str]:
-    parts = []
-    for token in key.strip("/").split("/"):
-        parts.append("(/[^/]+)*" if token == "**" else "/[^/]+" if token == "*" else "/" + re.escape(token))
-    return re.compile("".join(parts))
+def matching_sections(sections: Mapping[str, params_file.Section], node: str) -> dict[str, Any]:
+    """The parameters of a parsed parameters file (:func:`dobc_ros.core.params_file.read`) that apply to ``node``.
 
-
-def matching_sections(doc: Any, node: str) -> dict[str, Any]:
-    """The parameters of a parameters-file document that apply to ``node`` (fully qualified), merged.
-
-    Sections with wildcards come first, in file order, exact names after them.
+    ``node`` is fully qualified; the matching sections apply in file order, a later one winning (rcl's rule).
 
     Raises
     ------
     ToolError
-        Not a parameters file, or no section matches ``node``.
+        No section matches ``node``.
     """
-    if not isinstance(doc, Mapping) or not doc:
-        raise ToolError("not a ROS 2 parameters file (expected '<node>: ros__parameters:')")
-    wild: list[Mapping[str, Any]] = []
-    exact: list[Mapping[str, Any]] = []
-    for key, body in doc.items():
-        if not isinstance(body, Mapping) or "ros__parameters" not in body:
-            raise ToolError(f"section {key!r} has no 'ros__parameters' mapping")
-        if _pattern(str(key)).fullmatch(node):
-            (wild if "*" in str(key) else exact).append(body["ros__parameters"] or {})
-    if not wild and not exact:
-        raise ToolError(f"no section for {node} (sections: {', '.join(map(str, doc))})")
-    merged: dict[str, Any] = {}
-    for params in wild + exact:
-        merged.update(flatten(params))
-    return merged
+    if not any(params_file.matches(key, node) for key in sections):
+        raise ToolError(f"no section for {node} (sections: {', '.join(sections)})")
+    return params_file.resolve(dict(sections), node)
 
 
 # ------------------------------------------------------------------ the live node
@@ -260,12 +245,10 @@ def load(client: ParamClient, path: str | Path) -> list[tuple[str, bool, str]]:
         File unreadable or not a parameters file for this node.
     """
     try:
-        doc = yaml.safe_load(Path(path).read_text())
-    except OSError as exc:
-        raise ToolError(f"cannot read {path}: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
-        raise ToolError(f"{path} is not valid YAML: {str(exc).splitlines()[0]}") from None
-    wanted = matching_sections(doc, client.name)
+        sections = params_file.read(path)
+    except ConfigError as exc:
+        raise ToolError(str(exc)) from None
+    wanted = matching_sections(sections, client.name)
     declared = set(client.names())
     known = [n for n in wanted if n in declared]  # one undeclared name would empty the whole answer
     descriptors = client.descriptors(known)
@@ -274,6 +257,7 @@ def load(client: ParamClient, path: str | Path) -> list[tuple[str, bool, str]]:
     to_set: dict[str, ParameterValue] = {}
     for name, value in wanted.items():
         d = descriptors.get(name)
+        value = [] if value is None else value  # `[]`: rcl gives it no type; the declared one applies
         pv = to_parameter_value(value, d.type if d is not None else ParameterType.PARAMETER_NOT_SET)
         if d is not None and d.read_only and python_value(pv) == python_value(current[name]):
             results.append((name, True, "unchanged (read-only)"))

@@ -30,7 +30,10 @@ MC = dict(mode="sampled", duration=0.3, transient=0.1, threshold=0.5)
 @pytest.mark.parametrize("text,expect", [
     ("delta=1e-4", ("delta", 1e-4)),
     ("use_observer=false", ("use_observer", False)),
-    ("saturation_lower=[-1e9, -2]", ("saturation_lower", [-1e9, -2])),
+    ("saturation_lower=[-1e9, -2.0]", ("saturation_lower", [-1e9, -2.0])),
+    ("delta=5e-4", ("delta", 5e-4)),  # rcl's typing (PyYAML's YAML 1.1 made it the string '5e-4')
+    ("k=[3, 4]", ("k", [3, 4])),
+    ("scheme='5'", ("scheme", "5")),
     ("scheme=section4", ("scheme", "section4")),
     ("label=full, W(0) = 0", ("label", "full, W(0) = 0")),
 ])
@@ -38,7 +41,7 @@ def test_parse_override(text, expect):
     assert parse_override(text) == expect
 
 
-@pytest.mark.parametrize("bad", ["delta", "=3", "k=[1, 2"])
+@pytest.mark.parametrize("bad", ["delta", "=3", "k=[1, 2", "saturation_lower=[-1e9, -2]"])  # rcl refuses mixed lists
 def test_parse_override_refuses(bad):
     with pytest.raises(ConfigError):
         parse_override(bad)
@@ -113,7 +116,7 @@ def test_compare_parallel_equals_serial(tmp_path):
 ])
 def test_compare_error_paths(argv, message, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    assert compare.main(argv) == compare.EXIT_ERROR
+    assert compare.main(argv) == compare.ExitCode.ERROR
     err = capsys.readouterr().err
     assert err.startswith("dobc-compare: error: ") and message in err and "Traceback" not in err
 
@@ -121,7 +124,7 @@ def test_compare_error_paths(argv, message, tmp_path, capsys, monkeypatch):
 def test_compare_usage_error():
     with pytest.raises(SystemExit) as exc:
         compare.main(["-o", "X"])
-    assert exc.value.code == compare.EXIT_USAGE
+    assert exc.value.code == compare.ExitCode.USAGE
 
 
 # --------------------------------------------------------------------------- Monte-Carlo
@@ -245,7 +248,7 @@ def test_montecarlo_success_threshold():
     (["nope.yaml"], "cannot read config nope.yaml"),
 ])
 def test_montecarlo_error_paths(argv, message, capsys):
-    assert montecarlo.main(argv + ["--duration", "0.2", "--transient", "0.1"]) == montecarlo.EXIT_ERROR
+    assert montecarlo.main(argv + ["--duration", "0.2", "--transient", "0.1"]) == montecarlo.ExitCode.ERROR
     err = capsys.readouterr().err
     assert err.startswith("dobc-montecarlo: error: ") and message in err
 
@@ -268,7 +271,7 @@ def test_montecarlo_dask_missing_is_a_clear_error(monkeypatch, capsys):
 def test_montecarlo_usage_error():
     with pytest.raises(SystemExit) as exc:
         montecarlo.main([THIRD, "--engine", "ray"])
-    assert exc.value.code == montecarlo.EXIT_USAGE
+    assert exc.value.code == montecarlo.ExitCode.USAGE
 
 
 def test_markdown_cells_escape_pipes(tmp_path):

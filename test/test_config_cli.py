@@ -73,14 +73,48 @@ def test_dump_then_load_round_trips(tmp_path):
     assert load_params_file(p) == v
 
 
-def test_conflicting_sections_are_refused(tmp_path):
+def _write(tmp_path, text):
     p = tmp_path / "c.yaml"
-    p.write_text("/**:\n  ros__parameters:\n    gamma: 5.0\nadaptive_fuzzy_controller:\n  ros__parameters:\n    gamma: 6.0\n")
-    with pytest.raises(ConfigError, match="gamma"):
+    p.write_text(text)
+    return p
+
+
+def test_nodes_that_would_disagree_are_refused(tmp_path):
+    # n is declared by all four nodes: the controller's section gives it 3, the others get 2 from /**
+    p = _write(tmp_path, "/**:\n  ros__parameters:\n    n: 2\n/**/adaptive_fuzzy_controller:\n  ros__parameters:\n    n: 3\n")
+    with pytest.raises(ConfigError, match="'n' is 2 for /dobc/plant_simulator but 3 for /dobc/adaptive_fuzzy_controller"):
         load_params_file(p)
 
 
+def test_later_section_wins_as_in_rcl(tmp_path):
+    # rcl applies matching sections in file order: /** after the exact name replaces its gamma
+    p = _write(tmp_path, "/dobc/adaptive_fuzzy_controller:\n  ros__parameters:\n    gamma: 6.0\n"
+                         "/**:\n  ros__parameters:\n    gamma: 5.0\n")
+    assert load_params_file(p)["gamma"] == 5.0
+    p = _write(tmp_path, "/**:\n  ros__parameters:\n    gamma: 5.0\n"
+                         "/dobc/adaptive_fuzzy_controller:\n  ros__parameters:\n    gamma: 6.0\n")
+    assert load_params_file(p)["gamma"] == 6.0
+
+
+@pytest.mark.parametrize("text,message", [
+    ("adaptive_fuzzy_controller:\n  ros__parameters:\n    gamma: 6.0\n", "applies to none of /dobc/plant_simulator"),
+    ("/**/plant_simulator:\n  ros__parameters:\n    gamma: 6.0\n", "'gamma' is given only to /dobc/plant_simulator"),
+    ("/**:\n  ros__parameters:\n    k: [3, 4.0]\n", "one type"),
+    ("/**:\n  ros__parameters:\n    gamma:\n", "no value"),
+])
+def test_files_the_nodes_would_not_read_as_meant_are_refused(tmp_path, text, message):
+    with pytest.raises(ConfigError, match=message):
+        load_params_file(_write(tmp_path, text))
+
+
+def test_exponent_literals_are_doubles(tmp_path):
+    p = _write(tmp_path, "/**/adaptive_fuzzy_controller:\n  ros__parameters:\n    delta: 5e-4\n    gamma: 3\n    beta: 2e-3\n")
+    v, _ = validate(load_params_file(p))
+    assert v["delta"] == 0.0005 and v["beta"] == 0.002 and v["gamma"] == 3.0 and isinstance(v["gamma"], float)
+
+
 @pytest.mark.parametrize("text,message", [("[1, 2]", "not a ROS 2 parameters file"), ("a: {b: 1}", "no 'ros__parameters'"),
+                                          ("a: &x {ros__parameters: {gamma: 3.0}}\nb: *x\n", "aliases"),
                                           ("a: [", "not valid YAML")])
 def test_malformed_files_are_refused(tmp_path, text, message):
     p = tmp_path / "bad.yaml"
@@ -104,7 +138,7 @@ def _cfg(tmp_path, body):
 def test_command_writes_exact_columns(tmp_path):
     out = tmp_path / "run.csv"
     rc = sim.command(str(ROOT / "config" / "paper_sec5.yaml"), "sampled", 0.05, str(out), quiet=True)
-    assert rc == sim.EXIT_OK
+    assert rc == sim.ExitCode.OK
     cols, data = read_csv(out)
     assert cols == ["t", "x1_1", "x1_2", "x2_1", "x2_2", "yd_1", "yd_2", "e_1", "e_2", "v_1", "v_2", "u_1", "u_2",
                     "ur_1", "ur_2", "dhat_1", "dhat_2", "w_norm"]
@@ -122,12 +156,12 @@ def test_command_writes_exact_columns(tmp_path):
 def test_command_reports_bad_input_in_one_line(tmp_path, capsys, body, message):
     rc = sim.command(_cfg(tmp_path, body), "sampled", 0.01, str(tmp_path / "o.csv"))
     err = capsys.readouterr().err
-    assert rc == sim.EXIT_ERROR
+    assert rc == sim.ExitCode.ERROR
     assert message.replace("\\", "") in err and err.count("\n") == 1 and "Traceback" not in err
 
 
 def test_command_missing_file(tmp_path, capsys):
-    assert sim.command(str(tmp_path / "none.yaml"), "sampled", 1.0, str(tmp_path / "o.csv")) == sim.EXIT_ERROR
+    assert sim.command(str(tmp_path / "none.yaml"), "sampled", 1.0, str(tmp_path / "o.csv")) == sim.ExitCode.ERROR
     assert "cannot read config" in capsys.readouterr().err
 
 
@@ -135,7 +169,7 @@ def test_literal_paper_settings_diverge_and_keep_the_csv(tmp_path, capsys):
     out = tmp_path / "lit.csv"
     rc = sim.command(str(ROOT / "config" / "paper_sec5.yaml"), "sampled", 5.0, str(out))
     err = capsys.readouterr().err
-    assert rc == sim.EXIT_DIVERGED
+    assert rc == sim.ExitCode.DIVERGED
     assert err.startswith("diverged at t=")
     _, data = read_csv(out)
     assert np.all(np.isfinite(data)) and 0.5 < data[-1, 0] < 5.0

@@ -13,6 +13,7 @@ import pytest
 import yaml
 from rcl_interfaces.msg import ParameterType, ParameterValue
 
+from dobc_ros.core import params_file
 from msg_tools import bag, cli, param, topic
 from msg_tools.convert import reference_labels, state_labels, tracking_error_labels, vector_labels, weight_labels
 from msg_tools.errors import BagError, NotFoundError, ToolError, UsageError
@@ -187,8 +188,7 @@ def test_dump_text_nests_and_loads_back():
     values = {"gamma": 60.0, "k": [200.0], "qos.depth": 5, "qos.reliable": True, "plant": "chen2014_eq52"}
     text = param.dump_text("/dobc/adaptive_fuzzy_controller", values)
     assert text.startswith("/dobc/adaptive_fuzzy_controller:\n  ros__parameters:\n    gamma: 60.0\n    k:\n    - 200.0\n")
-    doc = yaml.safe_load(text)
-    assert param.matching_sections(doc, "/dobc/adaptive_fuzzy_controller") == values
+    assert param.matching_sections(params_file.parse_text(text), "/dobc/adaptive_fuzzy_controller") == values
 
 
 def test_dump_of_schema_parameters_loads_with_load_params_file(tmp_path):
@@ -201,18 +201,20 @@ def test_dump_of_schema_parameters_loads_with_load_params_file(tmp_path):
 
 
 def test_load_sections_match_like_rcl():
-    doc = yaml.safe_load((ROOT / "config" / "paper_sec5.yaml").read_text())
+    doc = params_file.read(ROOT / "config" / "paper_sec5.yaml")
     got = param.matching_sections(doc, "/dobc/adaptive_fuzzy_controller")
     assert got["gamma"] == 50.0 and got["n"] == 2 and "observer_gain" not in got
     doc = {"/**": {"ros__parameters": {"a": 1, "b": 1}}, "/dobc/ctrl": {"ros__parameters": {"a": 2}},
            "/*/ctrl": {"ros__parameters": {"b": 3, "c": 3}}, "/other/*": {"ros__parameters": {"d": 4}},
-           "ctrl": {"ros__parameters": {"e": 5}}}
-    assert param.matching_sections(doc, "/dobc/ctrl") == {"a": 2, "b": 3, "c": 3}  # the exact section wins
-    assert param.matching_sections(doc, "/ctrl") == {"a": 1, "b": 1, "e": 5}
+           "ctrl": {"ros__parameters": {"e": 5}}, "/**/ctrl": {"ros__parameters": {"a": 6}}}
+    doc = params_file.parse_text(yaml.safe_dump(doc, sort_keys=False))
+    # file order, a later section winning (rcl's rule): the last /**/ctrl beats the exact /dobc/ctrl before it
+    assert param.matching_sections(doc, "/dobc/ctrl") == {"a": 6, "b": 3, "c": 3}
+    assert param.matching_sections(doc, "/ctrl") == {"a": 6, "b": 1, "e": 5}
     with pytest.raises(ToolError, match="no section"):
-        param.matching_sections({"/x": {"ros__parameters": {}}}, "/dobc/ctrl")
-    with pytest.raises(ToolError, match="ros__parameters"):
-        param.matching_sections({"/x": {"gamma": 1}}, "/x")
+        param.matching_sections(params_file.parse_text("/x:\n  ros__parameters: {}\n"), "/dobc/ctrl")
+    with pytest.raises(params_file.ParamsFileError, match="ros__parameters"):
+        params_file.parse_text("/x:\n  gamma: 1\n")
 
 
 # ------------------------------------------------------------------ synthetic bags

@@ -7,21 +7,23 @@ the set-parameters callback) and the docs are all built from it.
 
 The parameter files are ROS 2 parameter YAML files: top-level keys are node
 names or wildcards (``/**``, ``/**/plant_simulator``, ``plant_simulator``),
-each with a ``ros__parameters`` mapping. :func:`load_params_file` merges every
-section, so ``dobc-sim`` reads exactly the file the nodes load with
+each with a ``ros__parameters`` mapping. :func:`load_params_file` reads them with
+rcl's rules (:mod:`dobc_ros.core.params_file`) and resolves each node's values
+for its name in ``/dobc``, so ``dobc-sim`` reads exactly what the nodes load with
 ``--ros-args --params-file``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
 
+from . import params_file
 from .controller import SCHEMES, hurwitz_problem
 from .errors import ConfigError
 from .fuzzy import RULE_LAYOUTS
@@ -183,17 +185,6 @@ def load_params_file(path: str | Path) -> dict[str, Any]:
     return merged
 
 
-def _flatten(d: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in d.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, dict):
-            out.update(_flatten(value, name + "."))
-        else:
-            out[name] = value
-    return out
-
-
 def dump_params(values: Mapping[str, Any]) -> str:
     """Write ``values`` as a ROS 2 parameters file with one section per node (``/**/<node>``) plus ``/**`` for shared ones."""
     doc: dict[str, Any] = {}
@@ -204,7 +195,14 @@ def dump_params(values: Mapping[str, Any]) -> str:
         own = {k: v for k, v in values.items() if node in SCHEMA[k].nodes and SCHEMA[k].nodes != ALL}
         if own:
             doc[f"/**/{node}"] = {"ros__parameters": own}
-    return yaml.safe_dump(doc, sort_keys=False, default_flow_style=None)
+    return yaml.dump(doc, Dumper=_NoAliasDumper, sort_keys=False, default_flow_style=None)
+
+
+class _NoAliasDumper(yaml.SafeDumper):
+    """PyYAML's safe dumper without ``&id001``/``*id001`` aliases for repeated values: rcl refuses aliases."""
+
+    def ignore_aliases(self, data: Any) -> bool:
+        return True
 
 
 # --------------------------------------------------------------------------- validation
@@ -359,8 +357,6 @@ def cross_check(values: Mapping[str, Any], names: Iterable[str], changed: Iterab
         r = n_rules(values)
         if len(values["initial_weights"]) not in (1, r * m):
             raise ConfigError(f"initial_weights must have length 1 or r*m = {r * m}, got {len(values['initial_weights'])}")
-    if "scheme" in names and "observer_drive" in names:
-        pass  # any combination is admissible; Section 4 with virtual_control drive equals eq. (16) since G v = u_r
     if "reference_amplitudes" in names and values["reference_type"] == "sines" and due(*_REFERENCE_INPUTS):
         q = len(values["reference_amplitudes"])
         if q % m:
@@ -406,15 +402,6 @@ def validate(values: Mapping[str, Any], names: Iterable[str] | None = None) -> t
     for name in check:
         check_scalar(SCHEMA[name], full[name])
     return full, cross_check(full, check)
-
-
-@dataclass
-class LoadedConfig:
-    """A validated parameter set with its origin."""
-
-    values: dict[str, Any]
-    warnings: list[str] = field(default_factory=list)
-    source: str = ""
 
 
 def schema_markdown() -> str:
