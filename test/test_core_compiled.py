@@ -1,8 +1,10 @@
 """The compiled sampled loop (``engine="numba"``, dobc_ros/core/compiled.py) against the Python loop.
 
-The kernel writes the sample out a second time; these tests hold it to the Python loop's results
-(1e-9 absolute on every column, the lockstep tolerance, or 1e-12 relative) on every shipped configuration it covers, at
-its hand-overs, and in what it refuses.
+The kernel is built from the scalar functions the Python objects run on their float paths (compiled, not copied):
+the first test holds each compiled function to its Python original on random arguments. The loops the kernel writes
+itself (fuzzy basis, ``W^T phi``, the norm) reduce in another order than numpy's, so the rest hold the whole run to
+the Python loop's results (1e-9 absolute on every column, the lockstep tolerance, or 1e-12 relative) on every shipped
+configuration it covers, at its hand-overs, and in what it refuses.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from numpy.testing import assert_allclose
 from dobc_ros.core import compiled
 from dobc_ros.core.config import load_params_file, validate
 from dobc_ros.core.errors import ConfigError
+from dobc_ros.core.integrate import rk4_floats
 from dobc_ros.core.simulate import simulate
 from dobc_ros.sim import command
 
@@ -39,6 +42,31 @@ def same_run(a, b) -> None:
     assert a.columns == b.columns and a.data.shape == b.data.shape
     assert_allclose(b.data, a.data, rtol=1e-12, atol=1e-9)
     assert str(a.divergence) == str(b.divergence)
+
+
+def test_the_kernel_compiles_the_python_float_functions_and_they_agree(rng):
+    """Each function the kernel calls is a numba compilation of the function the Python path calls (its
+    ``py_func``), and both give the same floats (numba's ``exp``/``sin`` are libm's: measured bit for bit; allowed
+    2 ulps)."""
+    from dobc_ros.core import controller, observer, plants
+
+    pairs = [(compiled._f52, plants.eq52_F), (compiled._g52, plants.eq52_G), (compiled._dyn, plants.eq52_dynamics),
+             (compiled._errors, controller.second_order_errors), (compiled._solve, controller.closed_form_solve),
+             (compiled._weight, controller.diagonal_weight_update), (compiled._observe, observer.diagonal_update)]
+    for jitted, python in pairs:
+        assert jitted.py_func is python
+    for _ in range(200):
+        x = tuple(rng.uniform(-2.0, 2.0, 4).tolist())
+        u, p = tuple(rng.uniform(-5.0, 5.0, 2).tolist()), (1.0, 1.0, rng.uniform(0.5, 2.0))
+        a = rng.uniform(-3.0, 3.0, 9).tolist()
+        for got, want in [(compiled._f52(*x), plants.eq52_F(*x)), (compiled._g52(*x), plants.eq52_G(*x)),
+                          (compiled._dyn(3.0, x, u, p), plants.eq52_dynamics(3.0, x, u, p)),
+                          (compiled._rk4(3.0, x, u, p, 1e-3), rk4_floats(plants.eq52_dynamics)(3.0, x, u, p, 1e-3)),
+                          (compiled._errors(*a[:3], 3.0, 2.0), controller.second_order_errors(*a[:3], 3.0, 2.0)),
+                          (compiled._solve(*a[:4], 5e-4, *a[4:6], 1e4)[1:], controller.closed_form_solve(*a[:4], 5e-4, *a[4:6], 1e4)[1:]),
+                          ((compiled._weight(*a[:5]),), (controller.diagonal_weight_update(*a[:5]),)),
+                          ((compiled._observe(*a[:8], 1e-3),), (observer.diagonal_update(*a[:8], 1e-3),))]:
+            assert_allclose(got, want, rtol=4.5e-16, atol=0)
 
 
 @pytest.mark.parametrize("name", COVERED)

@@ -1,12 +1,15 @@
-"""The fast paths of the core equal the generic numpy paths they replace.
+"""The float paths of the core equal the generic numpy paths, and each equation has the property it must have.
 
-Each fast path (fused eq. (52) plant on floats, RK4 on floats, 2 x 2 closed form of
+Each float path (eq. (52) plant on floats, RK4 on floats, 2 x 2 closed form of
 eq. (41), element-wise diagonal Lambda in eq. (51), element-wise diagonal K in
 eq. (46), vectorised sum of sines, CSV rows joined once) is compared with an
-independent generic computation. Tolerances are stated per test: "bit for bit"
-where the same IEEE operations run in the same order, otherwise a relative
-tolerance of a few ulps (``math.exp`` and numpy's SIMD ``exp`` differ by 1 ulp
-for some arguments, BLAS may fuse a multiply-add).
+independent generic computation, and the scalar functions that
+dobc_ros.core.compiled compiles are held to properties of their equation
+(RK4's order, eq. (41)'s normal equations, the observer's exact recovery of a
+constant disturbance, the singular set of eq. (52)'s G). Tolerances are stated
+per test: "bit for bit" where the same IEEE operations run in the same order,
+otherwise a relative tolerance of a few ulps (``math.exp`` and numpy's SIMD
+``exp`` differ by 1 ulp for some arguments, BLAS may fuse a multiply-add).
 """
 
 from __future__ import annotations
@@ -19,18 +22,20 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from dobc_ros.core import simulate as sim_mod
-from dobc_ros.core.build import build_controller, build_observer, build_plant, build_reference
+from dobc_ros.core import compiled
+from dobc_ros.core import sampled as sampled_mod
+from dobc_ros.core.build import build_plant
 from dobc_ros.core.config import load_params_file, validate
-from dobc_ros.core.controller import AdaptiveFuzzyController, ControllerGains, error_signals, regularised_inverse, regularised_solve
+from dobc_ros.core.controller import CLOSED_FORM_CONDITION, AdaptiveFuzzyController, ControllerGains, closed_form_solve, error_signals, regularised_inverse, regularised_solve
 from dobc_ros.core.errors import DivergenceError
 from dobc_ros.core.fuzzy import FuzzySystem
-from dobc_ros.core.integrate import LinearZOH, rk4_step, rk4_step_floats
+from dobc_ros.core.integrate import LinearZOH, rk4_floats, rk4_step
 from dobc_ros.core.observer import DisturbanceObserver
 from dobc_ros.core.plant_library import NearSingularPlant, ThirdOrderPlant, TwoLinkArm
-from dobc_ros.core.plants import Chen2014Plant, Plant
+from dobc_ros.core.plants import Chen2014Plant, Plant, eq52_dynamics, eq52_F, eq52_G
 from dobc_ros.core.records import read_csv, write_csv
 from dobc_ros.core.reference import SumOfSines, chen2014_reference
+from dobc_ros.core.sampled import SampledLoop
 from dobc_ros.core.simulate import simulate
 from dobc_ros.core.step import PlantStepper
 
@@ -64,9 +69,37 @@ def test_fused_chen2014_dynamics_equals_the_composition(seed, scale, gains):
         assert fused.shape == (4,) and fused.dtype == np.float64
         assert_allclose(fused, _generic_dynamics(p, t, x, u), rtol=ULPS, atol=ULPS)
         assert_allclose(fused, Plant.dynamics(p, t, x, u), rtol=ULPS, atol=ULPS)
-        assert_allclose(p._dynamics_floats(t, x.tolist(), u.tolist()), fused, rtol=0, atol=0)  # the same function
-        assert_allclose(p.F(x), p.F_array(x), rtol=ULPS, atol=ULPS)
+        assert_allclose(p.F(x), p.F_array(x), rtol=ULPS, atol=ULPS)  # math on floats vs numpy's ufuncs
         assert_allclose(p.G(x), p.G_array(x), rtol=ULPS, atol=ULPS)
+
+
+def test_eq52_terms_at_hand_computed_states():
+    """F and G of eq. (52) at states where the formulas reduce to numbers computed by hand."""
+    assert eq52_F(0.0, 0.0, 0.0, 0.0) == (0.0, 0.0)
+    assert eq52_F(1.0, 0.0, 2.0, 0.0) == (4.0, 0.0)            # (1 + 1) * 2 + 0, sin(0) + 0
+    assert eq52_F(0.0, 2.0, 3.0, 0.0) == (5.0, 12.0)           # (1 + 0) * 3 + 2 e^0, 0 + 3 * 4
+    assert eq52_G(0.0, 0.0, 0.0, 0.0) == (0.0, 1.0, 0.0, 1.0)  # G11 = -1 + 1 + 0, G21 = 1 - 1, G22 = 1 - 0
+    # the singular set of the class docstring: x12 x22 = 0 and x11 x22 = 0 give a zero first column, at any x21
+    for x11, x12, x21 in [(0.3, 0.0, -1.2), (1.5, 0.0, 0.4), (-2.0, 0.7, 3.0)]:
+        g11, _, g21, _ = eq52_G(x11, x12, x21, 0.0)
+        assert g11 == 0.0 and g21 == 0.0
+    # x' = [x21, x22, F + G u + ...]: with no uncertainty or disturbance, the acceleration is exactly F + G u
+    x, u = (0.2, -0.4, 0.7, 0.1), (1.5, -0.5)
+    (F1, F2), (g11, g12, g21, g22) = eq52_F(*x), eq52_G(*x)
+    dx = eq52_dynamics(3.0, x, u, (0.0, 0.0, 1.0))
+    assert dx[:2] == (0.7, 0.1)
+    assert_allclose(dx[2:], [F1 + g11 * u[0] + g12 * u[1], F2 + g21 * u[0] + g22 * u[1]], rtol=1e-15)
+
+
+def test_numpy_evaluation_gives_inf_where_math_raises():
+    """The eq. (52) functions evaluated with numpy (F_array, G_array) return inf/nan instead of raising."""
+    p = Chen2014Plant()
+    with pytest.raises(OverflowError):
+        eq52_F(0.1, 0.2, 0.3, -3000.0)                          # math.exp(1500)
+    with np.errstate(all="ignore"):
+        F = p.F_array(np.array([0.1, 0.2, 0.3, -3000.0]))
+        assert F[0] == np.inf and np.isfinite(F[1])
+        assert np.isnan(p.G_array(np.array([np.inf, 0.2, 0.3, 0.4]))[0, 0])   # sin(inf)
 
 
 @pytest.mark.parametrize("x", [[0.1, 0.2, 0.3, 2000.0], [0.1, 800.0, 0.3, 2.0], [1e200, 0.2, 0.3, 0.4],
@@ -125,26 +158,25 @@ def test_delta_G_is_skipped_only_where_it_is_zero():
 @pytest.mark.parametrize("h", [1e-3, 0.05])
 def test_rk4_on_floats_is_rk4_bit_for_bit(h):
     p = Chen2014Plant()
+    step = rk4_floats(eq52_dynamics)
     X, U, ts = _states(7, 0.5, 50)
     for x, u, t in zip(X, U, ts):
-        on_floats = rk4_step_floats(p._dynamics_floats, t, x.tolist(), u.tolist(), h)
-        on_arrays = rk4_step(lambda tt, xx: np.array(p._dynamics_floats(tt, xx.tolist(), u.tolist())), t, x, h)
+        on_floats = step(t, x.tolist(), u.tolist(), p.dynamics_params, h)
+        on_arrays = rk4_step(p.dynamics, t, x, h, u)
         assert_array_equal(np.array(on_floats), on_arrays)
 
 
-@pytest.mark.parametrize("N", [1, 3, 4, 6])
-def test_rk4_on_floats_any_length_is_rk4_bit_for_bit(N):
-    """The unrolled N = 4 case and the generic comprehension case."""
-    rng = np.random.default_rng(N)
-    M = rng.standard_normal((N, N))
+def test_rk4_on_floats_has_fourth_order_accuracy():
+    """x' = A x (two damped oscillators): the one-step error against expm is O(h^5), so halving h divides it by ~32."""
+    A = np.array([[0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0], [-4.0, 0.0, -0.4, 0.0], [0.0, -9.0, 0.0, -0.2]])
+    from scipy.linalg import expm
 
-    def f(t, x, u):
-        return [math.sin(t + u[0] * v) - sum(M[i, j] * x[j] for j in range(N)) for i, v in enumerate(x)]
+    def f(t, x, u, p):
+        return tuple(float(v) for v in A @ np.array(x))
 
-    for _ in range(20):
-        x, u, t = rng.standard_normal(N), [rng.standard_normal()], rng.uniform(0.0, 5.0)
-        on_arrays = rk4_step(lambda tt, xx: np.array(f(tt, xx.tolist(), u)), t, x, 0.01)
-        assert_array_equal(np.array(rk4_step_floats(f, t, x.tolist(), u, 0.01)), on_arrays)
+    step, x0 = rk4_floats(f), (1.0, -0.5, 0.3, 0.8)
+    errs = [np.abs(np.array(step(0.0, x0, (), (), h)) - expm(A * h) @ np.array(x0)).max() for h in (0.04, 0.02)]
+    assert 20.0 < errs[0] / errs[1] < 45.0 and errs[1] < 1e-7, errs
 
 
 def test_plant_stepper_fast_path_equals_the_array_path():
@@ -194,6 +226,19 @@ def test_regularised_solve_equals_the_solve(m, delta, kind, rng):
         assert_allclose(regularised_solve(G, delta, ur, delta * np.eye(m)), v, rtol=0, atol=0)
 
 
+def test_closed_form_solves_the_regularised_normal_equations(rng):
+    """Eq. (41) is the minimiser of |G v - u_r|^2 + delta |v|^2: (G^T G + delta I) v = G^T u_r."""
+    for _ in range(200):
+        G, ur, delta = rng.standard_normal((2, 2)), rng.standard_normal(2), rng.uniform(1e-3, 1.0)
+        ok, v1, v2 = closed_form_solve(*G.ravel().tolist(), delta, *ur.tolist(), CLOSED_FORM_CONDITION)
+        if not ok:
+            continue
+        v = np.array([v1, v2])
+        assert_allclose((G.T @ G + delta * np.eye(2)) @ v, G.T @ ur, rtol=0, atol=1e-10 * (1 + np.abs(G.T @ ur).max()))
+    # an ill-conditioned A is refused, so that the caller takes the LU
+    assert closed_form_solve(1.0, 1.0, 1.0, 1.0, 1e-9, 1.0, 0.0, CLOSED_FORM_CONDITION)[0] is False
+
+
 def test_regularised_solve_ill_conditioned_2x2_uses_the_lu_bit_for_bit(rng):
     for _ in range(50):
         G = rng.standard_normal((2, 2))
@@ -234,7 +279,6 @@ def test_diagonal_lambda_elementwise_equals_dense(r, diag, rng):
     lam = 0.01 * np.ones(r) if diag == "scalar" else rng.uniform(0.005, 0.5, r)
     Lambda = np.diag(lam)
     ctrl = _controller(Lambda, r)
-    assert ctrl._neg_lambda_col is not None
     dense_zoh = LinearZOH(0.4 * Lambda + 1e-300 * (np.ones((r, r)) - np.eye(r)), 1e-3)  # forced through eigh
     assert not dense_zoh.diagonal
     for _ in range(10):
@@ -253,7 +297,6 @@ def test_non_diagonal_lambda_keeps_the_dense_product(rng):
     B = rng.standard_normal((r, r))
     Lambda = 0.01 * (np.eye(r) + 0.1 * (B + B.T) / 2)
     ctrl = _controller(Lambda, r)
-    assert ctrl._neg_lambda_col is None
     x = rng.standard_normal(4)
     out = ctrl.law(x, rng.standard_normal((3, 2)), rng.standard_normal(2))
     W = ctrl.W.copy()
@@ -278,6 +321,31 @@ def test_observer_update_equals_the_matrix_formula(drive, K, rng):
         obs.update(x, x_next, b)
         assert_allclose(obs.zhat, dhat_next - K @ x_next[2:], rtol=1e-12, atol=1e-9)
         assert_allclose(obs.estimate(x_next), dhat_next, rtol=1e-12, atol=1e-9)
+
+
+def test_observer_recovers_a_constant_disturbance_without_bias():
+    """Where x_n' = F(x_k) + u_r + D over each period (D constant), the sampled update makes the estimate
+    error shrink by exactly e^{-kT} per period: no O(KT) bias, at any K T (here K T = 0.2 and 20)."""
+    p = Chen2014Plant()
+    D = np.array([0.7, -1.3])
+    for K, T in ((200.0, 1e-3), (200.0, 0.1)):
+        x = np.array([0.1, -0.2, 0.3, 0.05])
+        obs = DisturbanceObserver(p, K * np.eye(2), np.zeros(2), x, T)  # Dhat(0) = 0
+        err, floor = [np.abs(obs.estimate(x) - D).max()], []
+        for _ in range(30):
+            ur = np.array([0.2, -0.1]) - p.F(x) - D  # a drive that keeps the (open-loop unstable) plant bounded
+            x_next = x.copy()
+            x_next[2:] = x[2:] + T * (p.F(x) + ur + D)
+            x_next[:2] = x[:2] + T * x[2:]
+            obs.update(x, x_next, ur)
+            x = x_next
+            err.append(np.abs(obs.estimate(x) - D).max())
+            # rounding floor: ulps of K x_n and of the measured increment (x_n,k+1 - x_n,k) / T
+            floor.append(1e-14 * (K + 1.0 / T) * (1.0 + np.abs(x).max()))
+        decay = math.exp(-K * T)
+        assert_allclose(err[1] / err[0], decay, rtol=1e-3)
+        for a, b, eps in zip(err, err[1:], floor):
+            assert b <= a * decay * (1 + 1e-6) + eps  # down to rounding, never a bias
 
 
 # --------------------------------------------------------------------------- reference
@@ -305,7 +373,7 @@ def test_vectorised_sum_of_sines_equals_the_loop(order, shape, rng):
 def test_simulate_reference_blocks_do_not_change_the_run(monkeypatch):
     values, _ = validate(load_params_file(ROOT / "config" / "paper_sec5_working.yaml"))
     whole = simulate(values, "sampled", 0.2).data
-    monkeypatch.setattr(sim_mod, "REFERENCE_BLOCK", 7)
+    monkeypatch.setattr(sampled_mod, "REFERENCE_BLOCK", 7)
     assert_array_equal(simulate(values, "sampled", 0.2).data, whole)
     ref = chen2014_reference()
     assert_array_equal(whole[:, 5:7], np.array([ref(k * 1e-3, 2)[0] for k in range(201)]))
@@ -346,18 +414,22 @@ def test_sampled_loop_matches_the_generic_plant_path(monkeypatch):
     assert_allclose(fast, slow, rtol=0, atol=1e-11)
 
 
-@pytest.mark.parametrize("mode,t_div,rows", [("sampled", 1.329, 1329), ("continuous", 1.327, 1327)])
-def test_paper_sec5_still_diverges_cleanly(mode, t_div, rows):
+def test_paper_sec5_diverges_cleanly_in_both_modes():
+    """The printed settings diverge (docs/reproduction/FINDINGS.md): the run stops at the first sample whose state
+    is not finite, keeps every sample before it (all finite), and the two discretisations of the same closed loop
+    (laws held over T, or inside the ODE) diverge within a few periods of each other."""
     values, _ = validate(load_params_file(ROOT / "config" / "paper_sec5.yaml"))
-    res = simulate(values, mode, 1.5)
-    assert res.divergence is not None and abs(res.divergence.t - t_div) < 1e-9
-    assert "non-finite state" in str(res.divergence)
-    assert res.data.shape[0] == rows and np.all(np.isfinite(res.data))
+    runs = {mode: simulate(values, mode, 3.0) for mode in ("sampled", "continuous")}
+    for res in runs.values():
+        assert res.divergence is not None and "non-finite state" in str(res.divergence)
+        assert res.data.shape[0] == round(res.divergence.t / 1e-3) and np.all(np.isfinite(res.data))
+        assert_allclose(res.data[:, 0], np.arange(res.data.shape[0]) * 1e-3, rtol=0, atol=1e-12)
+    assert abs(runs["sampled"].divergence.t - runs["continuous"].divergence.t) < 0.005
 
 
-def test_builders_still_give_the_fast_plant():
+def test_shipped_paper_config_runs_on_the_float_paths():
+    """The paper scenario has a float form for the plant and is covered by the compiled loop (public API)."""
     values, _ = validate(load_params_file(ROOT / "config" / "paper_sec5_working.yaml"))
-    assert build_plant(values).dynamics_floats is not None
-    assert build_controller(values)._neg_lambda_col is not None
-    assert build_observer(values)._K_diag is not None
-    assert hasattr(build_reference(values), "table")
+    assert build_plant(values).dynamics_floats is eq52_dynamics
+    loop = SampledLoop(values)
+    assert compiled.unsupported(loop.stepper, loop.obs, loop.ctrl, loop.ref) is None

@@ -13,11 +13,10 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from dobc_ros.core.build import build_controller, build_observer, build_plant, build_reference, controller_gains
 from dobc_ros.core.config import load_params_file, validate
 from dobc_ros.core.records import read_csv
+from dobc_ros.core.sampled import SampledLoop
 from dobc_ros.core.simulate import simulate
-from dobc_ros.core.step import build_plant_stepper
 
 from ros_helpers import NODES, ROOT, Processes, node_cmd, wait_for
 
@@ -80,22 +79,16 @@ def test_composed_process_lockstep_matches_sampled_simulation(tmp_path):
 
 
 def _sampled_with_gain_change(values, steps, k_change, new):
-    """dobc-sim's sampled loop (core/simulate.py) with a controller gain change applied at step k_change."""
-    plant = build_plant(values)
-    stepper = build_plant_stepper(values, plant)
-    obs, ctrl, ref = build_observer(values), build_controller(values), build_reference(values)
-    x = np.asarray(values["initial_state"], dtype=float)
+    """dobc-sim's sampled loop (core/sampled.SampledLoop) with a parameter change applied at step k_change."""
+    loop = SampledLoop(values)
+    x = loop.x0
     vs = []
     for k in range(steps + 1):
         if k == k_change:
-            ctrl.set_gains(controller_gains(values | new))
-        t = k * 1e-3
-        out = ctrl.law(x, ref(t, 2), obs.estimate(x))
-        vs.append(out.v)
-        ctrl.update_weights(out)
-        x_next = stepper.advance(t, x, stepper.apply(out.v))
-        obs.update(x, x_next, out.ur)
-        x = x_next
+            loop.set_params(new, x)
+        s = loop.output(k, x)
+        vs.append(s.out.v)
+        x = loop.update(s)
     return np.array(vs)
 
 
@@ -159,7 +152,7 @@ def test_parameter_set_during_run_applies_from_next_step_and_refusals_give_reaso
     assert results["readonly"][0][0] is False and "read-only" in results["readonly"][0][1]
     assert results["good"] == [[True, ""]]
     log = (tmp_path / "adaptive_fuzzy_controller.log").read_text()
-    assert "parameter gamma: 50.0 -> 60.0 (applied at this step)" in log
+    assert "parameter gamma: 50 -> 60 (applied at this step)" in log  # floats as %.6g
     values, _ = validate(load_params_file(PAPER))
     v_rec = data[:, [cols.index("v_1"), cols.index("v_2")]]
     unchanged = simulate(values, "sampled", 1.2).column("v")

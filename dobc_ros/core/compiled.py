@@ -1,13 +1,11 @@
 """The sampled loop compiled with numba (optional): ``dobc-sim --engine numba``.
 
-The same sample as :func:`dobc_ros.core.simulate._run_sampled` (the module
-docstring of :mod:`dobc_ros.core.step` lists it), for the configurations it
-covers, as one compiled function over the whole run:
+The sample of :class:`dobc_ros.core.sampled.SampledLoop` (the module docstring
+of :mod:`dobc_ros.core.step` lists it), for the configurations it covers, as one
+compiled function over the whole run:
 
 * the built-in eq. (52) plant (:class:`~dobc_ros.core.plants.Chen2014Plant`, any
-  uncertainty / disturbance gains and frequency scale): its formulas are the
-  module-level :func:`~dobc_ros.core.plants.eq52_dynamics`, :func:`~dobc_ros.core.plants.eq52_F`
-  and :func:`~dobc_ros.core.plants.eq52_G`, compiled unchanged, not a copy;
+  uncertainty / disturbance gains and frequency scale);
 * the Section 5 controller and the computed-torque baseline (eq. 41, 48), with
   or without observer and fuzzy terms; the fuzzy system's diagonal rule layout;
   a diagonal adaptation gain ``Lambda`` (eq. 51 by its exact ZOH, element-wise);
@@ -15,24 +13,39 @@ covers, as one compiled function over the whole run:
   :meth:`~dobc_ros.core.observer.DisturbanceObserver.update`), either drive;
 * a reference with a ``table`` (evaluated on the time grid with numpy first).
 
-The rest of the loop (the law, the weight and observer updates, saturation, RK4)
-is written out here a second time, operation for operation in the order of the
-numpy code, and held equal to it by ``test/test_core_compiled.py`` (every
-covered shipped configuration and option: 1e-9 absolute or 1e-12 relative;
-measured 4.5e-11 on 5 s and 1.4e-10 on 25 s of the default scenario, where
-rounding-level differences of sums, ``W^T phi`` and the norm grow along the
-closed loop). Whatever the kernel
-cannot do exactly as the Python loop does, it hands back: a sample where
-eq. (41)'s 2 x 2 closed form is not used (an ill-conditioned ``G G^T + delta I``),
-a non-finite value, or a state whose ``sum |x_i|`` passes ``divergence_bound``
-ends the kernel before that sample, and the Python loop runs the rest of the run
-from the kernel's state (so divergence is reported by the same code, with the
-same message). A configuration it does not cover runs in Python entirely
-(:func:`unsupported` says why).
+One fast path, not two: the kernel is built from the scalar functions that the
+Python objects run on their float paths, compiled unchanged (not copies):
+
+=====================================  =====================================================
+eq. (52) ``F``, ``G``, ``x'``          :func:`~dobc_ros.core.plants.eq52_F`, :func:`~dobc_ros.core.plants.eq52_G`,
+                                       :func:`~dobc_ros.core.plants.eq52_dynamics`
+RK4 over one period                    :func:`~dobc_ros.core.integrate.rk4_floats`
+eqs. (28), (29), (31)                  :func:`~dobc_ros.core.controller.second_order_errors`
+eq. (41), 2 x 2 closed form            :func:`~dobc_ros.core.controller.closed_form_solve`
+eq. (51), exact ZOH, diagonal          :func:`~dobc_ros.core.controller.diagonal_weight_update`
+eqs. (46)-(47), exact ZOH, diagonal    :func:`~dobc_ros.core.observer.diagonal_update`
+=====================================  =====================================================
+
+Written here are only the loops that numpy vectorises on the Python side (the
+diagonal fuzzy basis, ``W^T phi``, ``|W|_F``), saturation (``min``/``max``)
+and the row. Those reduce in another order than numpy's (and ``math.exp`` may
+differ from numpy's SIMD ``exp`` by an ulp), so ``test/test_core_compiled.py``
+holds the kernel to the Python loop (every covered shipped configuration and
+option: 1e-9 absolute or 1e-12 relative; measured 4.5e-11 on 5 s and 1.4e-10 on
+25 s of the default scenario, where rounding-level differences grow along the
+closed loop). Whatever the kernel cannot do exactly as the Python loop does, it
+hands back: a sample where eq. (41)'s 2 x 2 closed form is not used (an
+ill-conditioned ``G G^T + delta I``), a non-finite value, or a state whose
+``sum |x_i|`` passes ``divergence_bound`` ends the kernel before that sample,
+and the Python loop runs the rest of the run from the kernel's state (so
+divergence is reported by the same code, with the same message). A
+configuration it does not cover runs in Python entirely (:func:`unsupported`
+says why).
 
 numba is not a dependency of dobc_ros: ``pip install numba`` (the ``fast``
-extra). The first run compiles the kernel (a few seconds) and caches it next to
-this file (or in ``NUMBA_CACHE_DIR``); later runs load it.
+extra); without it this module imports and :func:`available` says no. The first
+run compiles the kernel (a few seconds) and caches it next to this file (or in
+``NUMBA_CACHE_DIR``); later runs load it.
 """
 
 from __future__ import annotations
@@ -43,7 +56,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .controller import CLOSED_FORM_CONDITION
+from .controller import CLOSED_FORM_CONDITION, closed_form_solve, diagonal_weight_update, second_order_errors
+from .integrate import rk4_floats
+from .observer import diagonal_update
 from .plants import Chen2014Plant, eq52_dynamics, eq52_F, eq52_G
 
 Array = NDArray[np.float64]
@@ -72,24 +87,29 @@ def unsupported(stepper: Any, obs: Any, ctrl: Any, ref: Any) -> str | None:
     return None
 
 
-# The eq. (52) formulas: the plain functions of plants.py, replaced by their compiled versions below when numba
-# is there (the kernel calls them by these global names, so numba compiles the calls and can cache the kernel).
+# The shared functions, by the global names the kernel calls; replaced by their compiled versions below when numba
+# is there (numba compiles the calls and can cache the kernel).
 _dyn: Any = eq52_dynamics
 _f52: Any = eq52_F
 _g52: Any = eq52_G
+_errors: Any = second_order_errors
+_solve: Any = closed_form_solve
+_weight: Any = diagonal_weight_update
+_observe: Any = diagonal_update
+_rk4: Any = rk4_floats(eq52_dynamics)
+
 
 
 def _sampled_kernel(steps: int, T: float, H: float, substeps: int, x: Array, zhat: Array, W: Array, Yd: Array,
                     k0gain: float, gamma: float, delta: float, cond_limit: float, centres: Array, a_set: Array,
                     w_neg_lambda: Array, w_decay: Array, w_gain: Array, K: Array, o_decay: Array, o_gain: Array,
                     drive_virtual: bool, use_fuzzy: bool, use_observer: bool, lower: Array, upper: Array, bound: float,
-                    ug: float, dg: float, fscale: float, rows: Array) -> int:
+                    p: tuple[float, float, float], rows: Array) -> int:
     """Samples ``0..steps`` into ``rows``, updating ``x``, ``zhat`` and ``W`` in place; returns the first sample
     not computed: ``steps + 1`` when the run is complete, else the sample the Python loop must run next."""
     r = centres.size
     logact = np.empty(r)
     phi = np.empty(r)
-    h2, h6 = 0.5 * H, H / 6.0
     for k in range(steps + 1):
         t = k * T
         x11, x12, x21, x22 = x[0], x[1], x[2], x[3]
@@ -99,13 +119,9 @@ def _sampled_kernel(steps: int, T: float, H: float, substeps: int, x: Array, zha
         # error signals, eqs. (27)-(29), (31) (n = 2)
         e1 = Yd[k, 0, 0] - x11
         e2 = Yd[k, 0, 1] - x12
-        ed1 = Yd[k, 1, 0] - x21
-        ed2 = Yd[k, 1, 1] - x22
-        es1 = ed1 + k0gain * e1
-        es2 = ed2 + k0gain * e2
-        tau1 = Yd[k, 2, 0] + gamma * es1 + k0gain * ed1
-        tau2 = Yd[k, 2, 1] + gamma * es2 + k0gain * ed2
-        # fuzzy basis, eq. (5), diagonal rules in the log domain
+        es1, _, tau1 = _errors(e1, Yd[k, 1, 0] - x21, Yd[k, 2, 0], k0gain, gamma)
+        es2, _, tau2 = _errors(e2, Yd[k, 1, 1] - x22, Yd[k, 2, 1], k0gain, gamma)
+        # fuzzy basis, eq. (5), diagonal rules in the log domain (numpy's FuzzySystem.basis: vectorised)
         lo = math.inf
         for j in range(r):
             c, a = centres[j], a_set[j]
@@ -137,17 +153,9 @@ def _sampled_kernel(steps: int, T: float, H: float, substeps: int, x: Array, zha
             ur2 -= dh2
         # v, eq. (41): the 2 x 2 closed form of regularised_solve, or hand the sample over
         g11, g12, g21, g22 = _g52(x11, x12, x21, x22)
-        a11 = g11 * g11 + g12 * g12 + delta
-        a12 = g11 * g21 + g12 * g22
-        a22 = g21 * g21 + g22 * g22 + delta
-        det = a11 * a22 - a12 * a12
-        tr = a11 + a22
-        if not (0.0 < det < math.inf and tr * tr < cond_limit * det):
+        ok, v1, v2 = _solve(g11, g12, g21, g22, delta, ur1, ur2, cond_limit)
+        if not ok:
             return k
-        q1 = (a22 * ur1 - a12 * ur2) / det
-        q2 = (a11 * ur2 - a12 * ur1) / det
-        v1 = g11 * q1 + g21 * q2
-        v2 = g12 * q1 + g22 * q2
         # saturation, eq. (40)
         u1 = min(max(v1, lower[0]), upper[0])
         u2 = min(max(v2, lower[1]), upper[1])
@@ -171,34 +179,26 @@ def _sampled_kernel(steps: int, T: float, H: float, substeps: int, x: Array, zha
             return k
         if k == steps:
             return k + 1
-        # the plant over one period, RK4 substeps with u held
-        y0, y1_, y2_, y3 = x11, x12, x21, x22
+        # the plant over one period, RK4 substeps with u held (PlantStepper.advance's float path)
+        y = (x11, x12, x21, x22)
+        u = (u1, u2)
         for i in range(substeps):
-            ti = t + i * H
-            k1 = _dyn(ti, y0, y1_, y2_, y3, u1, u2, ug, dg, fscale)
-            k2 = _dyn(ti + h2, y0 + h2 * k1[0], y1_ + h2 * k1[1], y2_ + h2 * k1[2], y3 + h2 * k1[3], u1, u2, ug, dg, fscale)
-            k3 = _dyn(ti + h2, y0 + h2 * k2[0], y1_ + h2 * k2[1], y2_ + h2 * k2[2], y3 + h2 * k2[3], u1, u2, ug, dg, fscale)
-            k4 = _dyn(ti + H, y0 + H * k3[0], y1_ + H * k3[1], y2_ + H * k3[2], y3 + H * k3[3], u1, u2, ug, dg, fscale)
-            y0 = y0 + h6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
-            y1_ = y1_ + h6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
-            y2_ = y2_ + h6 * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
-            y3 = y3 + h6 * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
+            y = _rk4(t + i * H, y, u, p, H)
+        y0, y1_, y2_, y3 = y
         if not abs(y0) + abs(y1_) + abs(y2_) + abs(y3) <= bound:
             return k  # non-finite or near the bound: the Python loop checks and reports
         # commit the sample: weights (eq. 51, exact ZOH), observer (eqs. 46-47, exact ZOH), state
         if use_fuzzy:
             for j in range(r):
-                W[j, 0] = w_decay[j] * W[j, 0] + phi[j] * es1 * w_neg_lambda[j] * w_gain[j]
-                W[j, 1] = w_decay[j] * W[j, 1] + phi[j] * es2 * w_neg_lambda[j] * w_gain[j]
+                W[j, 0] = _weight(w_decay[j], W[j, 0], phi[j] * es1, w_neg_lambda[j], w_gain[j])
+                W[j, 1] = _weight(w_decay[j], W[j, 1], phi[j] * es2, w_neg_lambda[j], w_gain[j])
         if drive_virtual:
             b1, b2 = ur1, ur2
         else:
             b1 = g11 * v1 + g12 * v2
             b2 = g21 * v1 + g22 * v2
-        z1 = zhat[0]
-        z2 = zhat[1]
-        zhat[0] = o_decay[0] * (z1 + K[0] * x21) + o_gain[0] * (K[0] * ((y2_ - x21) / T - (F1 + b1))) - K[0] * y2_
-        zhat[1] = o_decay[1] * (z2 + K[1] * x22) + o_gain[1] * (K[1] * ((y3 - x22) / T - (F2 + b2))) - K[1] * y3
+        zhat[0] = _observe(o_decay[0], o_gain[0], K[0], zhat[0], x21, y2_, F1, b1, T)
+        zhat[1] = _observe(o_decay[1], o_gain[1], K[1], zhat[1], x22, y3, F2, b2, T)
         x[0], x[1], x[2], x[3] = y0, y1_, y2_, y3
     return steps + 1
 
@@ -209,7 +209,10 @@ try:
 except ImportError:  # the kernel stays a (slow) Python function; simulate() refuses engine numba
     numba = None
 if numba is not None:
-    _dyn, _f52, _g52 = (numba.njit(cache=True)(f) for f in (_dyn, _f52, _g52))
+    _dyn, _f52, _g52, _errors, _solve, _weight, _observe = (
+        numba.njit(cache=True)(f) for f in (_dyn, _f52, _g52, _errors, _solve, _weight, _observe))
+    # the RK4 of PlantStepper's float path around the compiled eq. (52): the same closure, compiled
+    _rk4 = numba.njit(cache=True)(rk4_floats(_dyn))
     _kernel: Any = numba.njit(cache=True)(_sampled_kernel)
 else:
     _kernel = _sampled_kernel
@@ -241,8 +244,7 @@ def run(steps: int, T: float, x: Array, stepper: Any, obs: Any, ctrl: Any, ref: 
                    neg_lambda, decay, gain, np.asarray(obs._K_diag, dtype=float), np.asarray(zoh.decay_list),
                    np.asarray(zoh.gain_list), obs.drive == "virtual_control", bool(ctrl.fuzzy_active),
                    bool(ctrl.observer_active), np.asarray(stepper.lower, dtype=float), np.asarray(stepper.upper, dtype=float),
-                   float(stepper.bound), float(plant.uncertainty_gain), float(plant.disturbance_gain),
-                   float(plant.disturbance_frequency_scale), rows)
+                   float(stepper.bound), tuple(float(v) for v in plant.dynamics_params), rows)
     obs.zhat = zhat
     ctrl.W = W
     return rows[:k], k, xs

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -66,6 +67,27 @@ def regularised_inverse(G: Array, delta: float) -> Array:
     return np.linalg.solve(G @ G.T + delta * np.eye(m), G).T
 
 
+def closed_form_solve(g11: float, g12: float, g21: float, g22: float, delta: float, r1: float, r2: float,
+                      condition: float) -> tuple[bool, float, float]:
+    """Eq. (41) for ``m = 2`` in closed form on floats: ``(ok, v1, v2)``.
+
+    ``A = G G^T + delta I``, ``v = G^T A^-1 u_r`` with ``A^-1 = [[a22, -a12], [-a12, a11]] / det A``;
+    ``ok`` is false (and ``v`` not computed) unless ``0 < det A < inf`` and ``(tr A)^2 < condition det A``.
+    Scalars and operators only: :func:`regularised_solve` calls it on floats and
+    :mod:`dobc_ros.core.compiled` compiles it.
+    """
+    a11 = g11 * g11 + g12 * g12 + delta
+    a12 = g11 * g21 + g12 * g22
+    a22 = g21 * g21 + g22 * g22 + delta
+    det = a11 * a22 - a12 * a12
+    tr = a11 + a22
+    if not (0.0 < det < math.inf and tr * tr < condition * det):
+        return False, 0.0, 0.0
+    y1 = (a22 * r1 - a12 * r2) / det
+    y2 = (a11 * r2 - a12 * r1) / det
+    return True, g11 * y1 + g21 * y2, g12 * y1 + g22 * y2
+
+
 def regularised_solve(G: Array, delta: float, ur: Array, delta_I: Array | None = None) -> Array:
     """``v = G^T (G G^T + delta I)^-1 u_r``, eq. (41) applied to one vector; shape (m,).
 
@@ -91,18 +113,23 @@ def regularised_solve(G: Array, delta: float, ur: Array, delta_I: Array | None =
     """
     if G.shape == (2, 2):
         (g11, g12), (g21, g22) = G.tolist()
-        a11 = g11 * g11 + g12 * g12 + delta
-        a12 = g11 * g21 + g12 * g22
-        a22 = g21 * g21 + g22 * g22 + delta
-        det = a11 * a22 - a12 * a12
-        tr = a11 + a22
-        if 0.0 < det < math.inf and tr * tr < CLOSED_FORM_CONDITION * det:
-            r1, r2 = ur.tolist()
-            y1 = (a22 * r1 - a12 * r2) / det
-            y2 = (a11 * r2 - a12 * r1) / det
-            return np.array([g11 * y1 + g21 * y2, g12 * y1 + g22 * y2])
+        r1, r2 = ur.tolist()
+        ok, v1, v2 = closed_form_solve(g11, g12, g21, g22, delta, r1, r2, CLOSED_FORM_CONDITION)
+        if ok:
+            return np.array([v1, v2])
     dI = delta * np.eye(G.shape[0]) if delta_I is None else delta_I
     return np.asarray(np.linalg.solve(G @ G.T + dI, G).T @ ur, dtype=float)
+
+
+def diagonal_weight_update(decay: Any, W: Any, phi_es: Any, neg_lambda: Any, gain: Any) -> Any:
+    """Eq. (51) by its exact ZOH for a diagonal ``Lambda``, element-wise: ``decay W + (phi e_s) (-lambda) gain``.
+
+    ``decay = e^{-beta lambda T}``, ``gain = (1 - e^{-beta lambda T}) / (beta lambda)`` per rule
+    (:class:`~dobc_ros.core.integrate.LinearZOH`), ``phi_es = phi_j e_s,i``. Operators only: the (r, m)
+    arrays of :meth:`AdaptiveFuzzyController.update_weights` and the floats of
+    :mod:`dobc_ros.core.compiled` (compiled) go through this one function.
+    """
+    return decay * W + phi_es * neg_lambda * gain
 
 
 @dataclass
@@ -127,6 +154,18 @@ class ErrorSignals:
     tau: Array
 
 
+def second_order_errors(e: Any, ed: Any, ydd: Any, k0: float, gamma: float) -> tuple[Any, Any, Any]:
+    """``(e_s, ebar_s, tau)`` of eqs. (28), (29), (31) for ``n = 2``: ``e_s = e' + k_0 e``, ``ebar_s = k_0 e'``,
+    ``tau = y_d'' + gamma e_s + ebar_s``.
+
+    Operators only, so one function serves arrays of shape (m,) (:func:`error_signals`) and the floats of one
+    output (:mod:`dobc_ros.core.compiled`, compiled).
+    """
+    es_bar = k0 * ed
+    es = ed + k0 * e
+    return es, es_bar, ydd + gamma * es + es_bar
+
+
 def error_signals(x: Array, Yd: Array, k: Array, gamma: float, n: int, m: int) -> ErrorSignals:
     """Compute ``e``, ``e_s``, ``ebar_s`` and ``tau`` (eqs. 27-29, 31).
 
@@ -144,9 +183,9 @@ def error_signals(x: Array, Yd: Array, k: Array, gamma: float, n: int, m: int) -
     E = Yd[:n] - np.asarray(x, dtype=float).reshape(n, m)
     if n == 1:
         es, es_bar = E[0].copy(), np.zeros(m)
-    elif n == 2:  # one product gives both k_0 e (for e_s) and k_0 e' (= ebar_s)
-        kE = float(k[0]) * E
-        es, es_bar = E[1] + kE[0], kE[1]
+    elif n == 2:
+        es, es_bar, tau = second_order_errors(E[0], E[1], Yd[2], float(k[0]), gamma)
+        return ErrorSignals(E=E, es=es, es_bar=es_bar, tau=tau)
     else:
         kf = k.tolist() if isinstance(k, np.ndarray) else [float(ki) for ki in k]
         es = E[n - 1] + kf[0] * E[0]
@@ -312,9 +351,7 @@ class AdaptiveFuzzyController:
         outer = out.phi[:, None] * out.signals.es          # phi e_s^T, (r, m)
         if self._w_factors is not None:  # diagonal Lambda: element-wise, the ZOH's call inlined
             neg_lambda, decay, gain = self._w_factors
-            outer *= neg_lambda
-            outer *= gain
-            self.W = decay * self.W + outer
+            self.W = diagonal_weight_update(decay, self.W, outer, neg_lambda, gain)
             return
         c = -self.gains.Lambda @ outer
         self.W = np.asarray(self._zoh(self.W, c), dtype=float)

@@ -1,7 +1,8 @@
 """Fixed-step integrators.
 
-Two pieces: a classical fourth-order Runge-Kutta step for general right-hand
-sides, and the exact zero-order-hold solution of a linear system
+Two pieces: a classical fourth-order Runge-Kutta step (for general right-hand
+sides on arrays, and the same step on the four floats of a plant's float form),
+and the exact zero-order-hold solution of a linear system
 ``x' = -A x + c`` with symmetric positive-definite ``A`` and constant ``c``,
 which the sampled observer (eq. 46) and adaptive law (eq. 51) use so that they
 stay stable at any sample period.
@@ -9,7 +10,7 @@ stay stable at any sample period.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -49,48 +50,44 @@ def rk4_step(f: RHS, t: float, x: Array, h: float, *args: Any) -> Array:
     return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-def rk4_step_floats(f: Callable[[float, list[float], list[float]], list[float]], t: float, x: list[float],
-                    u: list[float], h: float) -> list[float]:
-    """:func:`rk4_step` on Python lists of floats for ``x' = f(t, x, u)``, ``u`` held.
+def rk4_floats(f: Callable[..., tuple[float, ...]]) -> Callable[..., tuple[float, float, float, float]]:
+    """:func:`rk4_step` on four floats for ``x' = f(t, x, u, p)``: returns ``step(t, x, u, p, h)``.
 
-    The same operations in the same order as :func:`rk4_step` (IEEE double either
-    way), without a numpy call per stage; for small states (the plants here have
-    4-6) this is several times cheaper.
+    ``step`` performs the same operations in the same order as :func:`rk4_step`
+    (IEEE double either way, so the same result bit for bit), unrolled on
+    scalars: no numpy call per stage, several times cheaper for a 4-state plant
+    (a plant's float form, :attr:`~dobc_ros.core.plants.Plant.dynamics_floats`).
+    Only arithmetic on floats and tuples, and ``f`` bound as a closure variable,
+    so that numba compiles this very function around a compiled ``f`` and caches
+    what calls it (:mod:`dobc_ros.core.compiled`). :func:`rk4_step` is the general
+    path (any state size, any right-hand side).
 
     Parameters
     ----------
     f : callable
-        ``f(t, x, u) -> list`` of ``len(x)`` floats.
-    t : float
-        Current time [s].
-    x : list of float, length N
-        Current state.
-    u : list of float
-        Held input.
-    h : float
-        Step size [s], > 0.
+        ``f(t, x, u, p) -> (dx0, dx1, dx2, dx3)`` for a state ``x`` of 4 floats,
+        held input ``u`` and held parameters ``p`` (sequences of float).
 
     Returns
     -------
-    list of float, length N
-        State at ``t + h``.
+    callable
+        ``step(t, x, u, p, h) -> x(t + h)`` (tuple of 4 floats) for the time ``t``
+        [s] and step ``h`` [s] > 0.
     """
-    half = 0.5 * h
-    if len(x) == 4:  # n = 2, m = 2 (the paper's plant and most examples): unrolled, a third cheaper
+
+    def rk4_step_floats(t: float, x: Sequence[float], u: Sequence[float], p: Sequence[float],
+                        h: float) -> tuple[float, float, float, float]:
+        half = 0.5 * h
         x0, x1, x2, x3 = x
-        a0, a1, a2, a3 = f(t, x, u)
-        b0, b1, b2, b3 = f(t + half, [x0 + half * a0, x1 + half * a1, x2 + half * a2, x3 + half * a3], u)
-        c0, c1, c2, c3 = f(t + half, [x0 + half * b0, x1 + half * b1, x2 + half * b2, x3 + half * b3], u)
-        d0, d1, d2, d3 = f(t + h, [x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3], u)
+        a0, a1, a2, a3 = f(t, x, u, p)
+        b0, b1, b2, b3 = f(t + half, (x0 + half * a0, x1 + half * a1, x2 + half * a2, x3 + half * a3), u, p)
+        c0, c1, c2, c3 = f(t + half, (x0 + half * b0, x1 + half * b1, x2 + half * b2, x3 + half * b3), u, p)
+        d0, d1, d2, d3 = f(t + h, (x0 + h * c0, x1 + h * c1, x2 + h * c2, x3 + h * c3), u, p)
         h6 = h / 6.0
-        return [x0 + h6 * (a0 + 2.0 * b0 + 2.0 * c0 + d0), x1 + h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1),
-                x2 + h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2), x3 + h6 * (a3 + 2.0 * b3 + 2.0 * c3 + d3)]
-    k1 = f(t, x, u)
-    k2 = f(t + half, [a + half * b for a, b in zip(x, k1)], u)
-    k3 = f(t + half, [a + half * b for a, b in zip(x, k2)], u)
-    k4 = f(t + h, [a + h * b for a, b in zip(x, k3)], u)
-    h6 = h / 6.0
-    return [a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
+        return (x0 + h6 * (a0 + 2.0 * b0 + 2.0 * c0 + d0), x1 + h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1),
+                x2 + h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2), x3 + h6 * (a3 + 2.0 * b3 + 2.0 * c3 + d3))
+
+    return rk4_step_floats
 
 
 class LinearZOH:

@@ -27,6 +27,18 @@ Array = NDArray[np.float64]
 DRIVES = ("virtual_control", "plant_input")
 
 
+def diagonal_update(decay: float, gain: float, k: float, zhat: float, xn: float, xn_next: float, f: float,
+                    b: float, span: float) -> float:
+    """One output of :meth:`DisturbanceObserver.update` for a diagonal ``K`` (eqs. 46-47 by their exact ZOH).
+
+    ``zhat_{k+1} = e^{-kT} (zhat_k + k x_n,k) + (1 - e^{-kT})/k * k ((x_n,k+1 - x_n,k)/T - (F_k + b_k)) - k x_n,k+1``
+    with ``decay = e^{-kT}`` and ``gain = (1 - e^{-kT})/k`` (:class:`~dobc_ros.core.integrate.LinearZOH`),
+    ``span = T``. Scalars and operators only: the Python observer calls it on floats and
+    :mod:`dobc_ros.core.compiled` compiles it.
+    """
+    return decay * (zhat + k * xn) + gain * (k * ((xn_next - xn) / span - (f + b))) - k * xn_next
+
+
 class DisturbanceObserver:
     """Observer state and laws.
 
@@ -120,14 +132,14 @@ class DisturbanceObserver:
         xn_next = np.asarray(x_next, dtype=float)[-m:]
         span = self.period * periods
         if periods == 1 and self._K_diag is not None:
-            # diagonal K (so the ZOH is diagonal too): the same operations element by element on floats
-            # (measured, Dhat_k+1 and zhat_k+1 below, in this order, for each output j)
+            # diagonal K (so the ZOH is diagonal too): output by output on floats, the function the compiled
+            # loop compiles
             F = np.asarray(self.plant.F(x), dtype=float).tolist()
             b = np.asarray(drive_input, dtype=float)
             b = (self.plant.G(x) @ b if self.drive != "virtual_control" else b).tolist()
             zoh = self._zoh
             self.zhat = np.array([
-                dec * (z + k * a) + gam * (k * ((a1 - a) / span - (f + bj))) - k * a1
+                diagonal_update(dec, gam, k, z, a, a1, f, bj, span)
                 for dec, gam, k, z, a, a1, f, bj in zip(zoh.decay_list, zoh.gain_list, self._K_diag_list,
                                                         np.asarray(self.zhat, dtype=float).tolist(), xn.tolist(),
                                                         xn_next.tolist(), F, b)])

@@ -26,8 +26,10 @@ any class registered under the entry-point group ``dobc_ros.plants``
 
 from __future__ import annotations
 
+import builtins
 import math
-from collections.abc import Callable
+import types
+from collections.abc import Callable, Sequence
 from importlib.metadata import entry_points
 from typing import Any
 
@@ -54,13 +56,17 @@ class Plant:
     (:attr:`has_delta_G`): an eq. (3) plant (no ``dG``) skips the ``dG(x) u``
     product and its zero matrix in every :meth:`dynamics` call.
 
-    A plant may also set :attr:`dynamics_floats` to a function
-    ``f(t, x, u) -> list`` computing :meth:`dynamics` on Python lists of floats
-    (``x`` length ``n*m``, ``u`` length ``m``), with the same arithmetic;
-    :class:`dobc_ros.core.step.PlantStepper` then runs RK4 on floats. It may raise
-    ``OverflowError``/``ValueError`` (``math.exp`` overflow, ``math.sin(inf)``),
-    in which case the stepper repeats the period with the array path, whose
-    ``inf``/``nan`` the divergence check then reports.
+    A plant with ``n * m = 4`` states may also offer its *float form*: set
+    :attr:`dynamics_floats` to a function ``f(t, x, u, p) -> tuple`` computing
+    :meth:`dynamics` on floats (``x`` 4 floats, ``u`` ``m`` floats, ``p`` the
+    tuple :attr:`dynamics_params`) with the same arithmetic, written with
+    :mod:`math` on scalars only, so that it runs as Python and compiles with numba
+    unchanged (:mod:`dobc_ros.core.compiled`). :class:`dobc_ros.core.step.PlantStepper`
+    then runs RK4 on floats (:func:`~dobc_ros.core.integrate.rk4_step_floats`). It
+    may raise ``OverflowError``/``ValueError`` (``math.exp`` overflow,
+    ``math.sin(inf)``), in which case the stepper repeats the period with the
+    array path, whose ``inf``/``nan`` the divergence check then reports;
+    :func:`numpy_version` gives that array path from the same source.
 
     Parameters
     ----------
@@ -91,8 +97,14 @@ class Plant:
     uses: tuple[str, ...] = ()
     #: whether the class overrides :meth:`delta_G` (set per class by ``__init_subclass__``)
     has_delta_G: bool = False
-    #: optional float-list version of :meth:`dynamics` (see the class notes); ``None``: not available
-    dynamics_floats: Callable[[float, list[float], list[float]], list[float]] | None = None
+    #: optional float form of :meth:`dynamics`, ``f(t, x, u, p) -> tuple`` (see the class notes); ``None``: none
+    dynamics_floats: Callable[..., tuple[float, ...]] | None = None
+
+    @property
+    def dynamics_params(self) -> tuple[float, ...]:
+        """The ``p`` of :attr:`dynamics_floats`: ``(uncertainty_gain, disturbance_gain, disturbance_frequency_scale)``,
+        read at each call (a node may change the gains during a run)."""
+        return (self.uncertainty_gain, self.disturbance_gain, self.disturbance_frequency_scale)
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
@@ -159,13 +171,17 @@ class Chen2014Plant(Plant):
     ``G(x)`` is singular on a set of states (e.g. ``x12 x22 = 0`` with
     ``x11 x22 = 0`` gives a zero first column).
 
-    :meth:`F`, :meth:`G` and :meth:`dynamics` evaluate eq. (52) on Python floats
-    with :mod:`math` (one array allocation per call instead of a dozen small
-    numpy arrays and numpy-scalar ``sin``/``exp`` calls), with the arithmetic of
-    the array versions (:meth:`F_array`, :meth:`G_array`, :meth:`Plant.dynamics`).
-    Where ``math`` raises (``exp`` overflow, ``sin(inf)``) they fall back to the
-    array versions, which return ``inf``/``nan`` for the divergence check. A
-    subclass that overrides a term of eq. (52) gets the generic composition.
+    Eq. (52) is written once, as the scalar functions :func:`eq52_F`,
+    :func:`eq52_G` and :func:`eq52_dynamics` (``math`` on floats): :meth:`F`,
+    :meth:`G` and :meth:`dynamics` call them on Python floats (one array
+    allocation per call instead of a dozen small numpy arrays and numpy-scalar
+    ``sin``/``exp`` calls), :attr:`dynamics_floats` is :func:`eq52_dynamics`
+    itself, and :mod:`dobc_ros.core.compiled` compiles them with numba. Where
+    ``math`` raises (``exp`` overflow, ``sin(inf)``) the methods evaluate the same
+    functions with numpy (:func:`numpy_version`: ``inf``/``nan`` for the
+    divergence check); :meth:`F_array` and :meth:`G_array` are that evaluation
+    (they also take object arrays of symbols, :mod:`dobc_ros.analysis.symbolic`).
+    A subclass that overrides a term of eq. (52) gets the generic composition.
     """
 
     name = "chen2014_eq52"
@@ -179,7 +195,7 @@ class Chen2014Plant(Plant):
         self._fused = all(getattr(cls, term) is getattr(Chen2014Plant, term)
                           for term in ("F", "G", "delta_F", "delta_G", "d", "true_lumped"))
         if self._fused and cls.dynamics is Chen2014Plant.dynamics:
-            self.dynamics_floats = self._dynamics_floats
+            self.dynamics_floats = eq52_dynamics
 
     def F(self, x: Array) -> Array:
         """Known drift of eq. (52), shape (2,)."""
@@ -189,12 +205,8 @@ class Chen2014Plant(Plant):
             return self.F_array(x)
 
     def F_array(self, x: Array) -> Array:
-        """:meth:`F` with numpy (``inf``/``nan`` instead of exceptions), shape (2,)."""
-        x11, x12, x21, x22 = x
-        return np.array([
-            (1.0 + x11**2) * x21 + x12 * np.exp(-0.5 * x22),
-            np.sin(x11 * x22) + x21 * x12**2,
-        ])
+        """:func:`eq52_F` evaluated with numpy (``inf``/``nan`` instead of exceptions), shape (2,)."""
+        return np.array(_eq52_F_numpy(*np.asarray(x)))
 
     def G(self, x: Array) -> Array:
         """Known input gain of eq. (52), shape (2, 2); singular on a set of states."""
@@ -205,12 +217,9 @@ class Chen2014Plant(Plant):
             return self.G_array(x)
 
     def G_array(self, x: Array) -> Array:
-        """:meth:`G` with numpy (``inf``/``nan`` instead of exceptions), shape (2, 2)."""
-        x11, x12, x21, x22 = x
-        return np.array([
-            [-1.0 + np.cos(x12 * x22) + np.sin(x11 * x22), 1.0],
-            [1.0 - np.exp(x12 * x22), 1.0 - x12 * x22 * np.exp(-x11 * x21)],
-        ])
+        """:func:`eq52_G` evaluated with numpy (``inf``/``nan`` instead of exceptions), shape (2, 2)."""
+        g11, g12, g21, g22 = _eq52_G_numpy(*np.asarray(x))
+        return np.array([[g11, g12], [g21, g22]])
 
     def delta_F(self, x: Array) -> Array:
         x11, x12, x21, x22 = x
@@ -228,23 +237,18 @@ class Chen2014Plant(Plant):
 
     def dynamics(self, t: float, x: Array, u: Array) -> Array:
         """State derivative of eq. (52), shape (4,): ``[x21, x22, F + G u + c dF + c_d d(x, s t)]``."""
-        if self._fused:
-            try:
-                return np.array(self._dynamics_floats(t, x.tolist(), u.tolist()))
-            except (OverflowError, ValueError, AttributeError):
-                pass
-        return super().dynamics(t, x, u)
-
-    def _dynamics_floats(self, t: float, x: list[float], u: list[float]) -> list[float]:
-        """Eq. (52) on Python floats, fused: ``F + G u + (c dF + c_d d)`` term by term as :meth:`Plant.dynamics`."""
-        x11, x12, x21, x22 = x
-        u1, u2 = u
-        return list(eq52_dynamics(t, x11, x12, x21, x22, u1, u2, self.uncertainty_gain, self.disturbance_gain,
-                                  self.disturbance_frequency_scale))
+        if not self._fused:
+            return super().dynamics(t, x, u)
+        p = self.dynamics_params
+        try:
+            return np.array(eq52_dynamics(t, x.tolist(), u.tolist(), p))
+        except (OverflowError, ValueError, AttributeError):  # overflow / sin(inf) / not an ndarray
+            return np.array(_eq52_dynamics_numpy(t, np.asarray(x, dtype=float), np.asarray(u, dtype=float), p))
 
 
-# Eq. (52) on floats: the one copy of the formulas that the float paths of Chen2014Plant call and that
-# dobc_ros.core.compiled compiles (numba) unchanged; only ``math`` on floats, tuples out.
+# Eq. (52) on floats: the one copy of the formulas. Chen2014Plant calls them on Python floats, numpy_version()
+# evaluates the same code with numpy (the overflow path, symbols), and dobc_ros.core.compiled compiles them with
+# numba unchanged: only ``math`` on scalars and arithmetic operators, tuples out.
 
 def eq52_F(x11: float, x12: float, x21: float, x22: float) -> tuple[float, float]:
     """Known drift ``F(x)`` of eq. (52)."""
@@ -257,9 +261,16 @@ def eq52_G(x11: float, x12: float, x21: float, x22: float) -> tuple[float, float
     return (-1.0 + math.cos(a) + math.sin(b), 1.0, 1.0 - math.exp(a), 1.0 - a * math.exp(-x11 * x21))
 
 
-def eq52_dynamics(t: float, x11: float, x12: float, x21: float, x22: float, u1: float, u2: float,
-                  ug: float, dg: float, s: float) -> tuple[float, float, float, float]:
-    """State derivative of eq. (52): ``[x21, x22, F + G u + (ug dF + dg d(x, s t))]``."""
+def eq52_dynamics(t: float, x: Sequence[float], u: Sequence[float],
+                  p: Sequence[float]) -> tuple[float, float, float, float]:
+    """State derivative of eq. (52): ``[x21, x22, F + G u + (ug dF + dg d(x, s t))]``.
+
+    ``x = (x11, x12, x21, x22)``, ``u = (u1, u2)``, ``p = (ug, dg, s)`` (:attr:`Plant.dynamics_params`); the
+    sum ``F + G u + (ug dF + dg d)`` is grouped term by term as :meth:`Plant.dynamics` composes it.
+    """
+    x11, x12, x21, x22 = x
+    u1, u2 = u
+    ug, dg, s = p
     a, b = x12 * x22, x11 * x22
     sb = math.sin(b)
     F1 = (1.0 + x11**2) * x21 + x12 * math.exp(-0.5 * x22)
@@ -274,6 +285,27 @@ def eq52_dynamics(t: float, x11: float, x12: float, x21: float, x22: float, u1: 
     d2 = 0.3 * math.sin(0.25 * x12 * x21) + 0.2 * math.sin(0.2 * math.sqrt(ts + 1.0) * x11 * x22)
     return (x21, x22, F1 + (G11 * u1 + u2) + (ug * dF1 + dg * d1),
             F2 + (G21 * u1 + G22 * u2) + (ug * dF2 + dg * d2))
+
+
+#: what ``math`` means in :func:`numpy_version`'s copies: numpy's ufuncs, which return inf/nan (or act on symbols)
+_NUMPY_MATH = types.SimpleNamespace(exp=np.exp, sin=np.sin, cos=np.cos, sqrt=np.sqrt)
+
+
+def numpy_version(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """``fn`` (the same code object) with ``math`` bound to numpy's ufuncs.
+
+    Called on numpy scalars, the eq. (52) functions then return ``inf``/``nan``
+    where :mod:`math` raises (overflow, ``sin(inf)``), as a numpy expression of
+    the same formula would; called on object arrays of symbols (CasADi) they
+    build the expression. No second copy of the formula is written.
+    """
+    return types.FunctionType(fn.__code__, {"math": _NUMPY_MATH, "__builtins__": builtins}, fn.__name__,
+                              fn.__defaults__, fn.__closure__)
+
+
+_eq52_F_numpy = numpy_version(eq52_F)
+_eq52_G_numpy = numpy_version(eq52_G)
+_eq52_dynamics_numpy = numpy_version(eq52_dynamics)
 
 
 BUILTIN_PLANTS: dict[str, Callable[..., Plant]] = {

@@ -4,16 +4,17 @@
 evaluated inside the ODE right-hand side; the augmented state
 ``[x, zhat, vec(W)]`` is integrated by RK4 with step ``H``.
 
-``sampled`` (what the node suite computes): the step functions of
-:mod:`dobc_ros.core.step` run once per control period ``T``; the plant is
-integrated by RK4 substeps of ``H`` under a zero-order hold on ``u``.
+``sampled`` (what the node suite computes): :class:`dobc_ros.core.sampled.SampledLoop`,
+the sample the nodes compute, once per control period ``T``; the plant is
+integrated by RK4 substeps of ``H`` under a zero-order hold on ``u``. With
+``engine="numba"`` the same sample compiled (:mod:`dobc_ros.core.compiled`)
+runs first, for the configurations it covers.
 
 Both record one row per control sample ``t_k = k T``.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -21,22 +22,19 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .build import build_controller, build_observer, build_plant, build_reference, period
+from .build import period
 from .controller import AdaptiveFuzzyController, ControlOutput
 from .errors import ConfigError, DivergenceError, SingularGainError
 from .integrate import rk4_step
 from .observer import DisturbanceObserver
 from .records import columns_of
-from .step import PlantStepper, build_plant_stepper, state_labels
+from .sampled import SampledLoop, finite, sample_row
+from .step import PlantStepper, state_labels
 
 Array = NDArray[np.float64]
 MODES = ("continuous", "sampled")
 #: ``python``: the loop of this module; ``numba``: :mod:`dobc_ros.core.compiled` (sampled mode, optional numba)
 ENGINES = ("python", "numba")
-
-#: samples of the reference evaluated at once by the sampled loop (references with a ``table`` method)
-REFERENCE_BLOCK = 1000
-
 
 def csv_columns(n: int, m: int) -> list[str]:
     """The output columns: ``t, x.., yd_j, e_j, v_j, u_j, ur_j, dhat_j, w_norm``."""
@@ -74,22 +72,6 @@ class SimResult:
     def column(self, prefix: str) -> Array:
         """All columns ``prefix_1..prefix_m`` (or the single column ``prefix``), shape (samples, k)."""
         return columns_of(self.columns, self.data, prefix)
-
-
-def _row(t: float, x: Array, Yd: Array, out: ControlOutput, u: Array, dhat: Array, W: Array) -> list[float]:
-    """One CSV row as Python floats (the columns of :func:`csv_columns`); ``|W|_F`` as ``np.linalg.norm``."""
-    w = W.ravel()
-    return [t, *x.tolist(), *Yd[0].tolist(), *out.signals.E[0].tolist(), *out.v.tolist(), *u.tolist(),
-            *out.ur.tolist(), *dhat.tolist(), math.sqrt(w.dot(w))]
-
-
-def _finite(row: list[float]) -> bool:
-    """Whether every value of ``row`` is finite (one ``sum`` in the common case)."""
-    return math.isfinite(sum(row)) or all(map(math.isfinite, row))
-
-
-def _drive_input(obs: DisturbanceObserver, out: ControlOutput) -> Array:
-    return out.ur if obs.drive == "virtual_control" else out.v
 
 
 def simulate(values: Mapping[str, Any], mode: str, duration: float, engine: str = "python") -> SimResult:
@@ -130,13 +112,10 @@ def simulate(values: Mapping[str, Any], mode: str, duration: float, engine: str 
     n, m = int(values["n"]), int(values["m"])
     T = period(values)
     steps = int(round(duration / T))
-    plant = build_plant(values)
-    stepper = build_plant_stepper(values, plant)
-    obs = build_observer(values)
-    ctrl = build_controller(values)
-    ref = build_reference(values)
-    x = np.asarray(values["initial_state"], dtype=float).copy()
-    labels = state_labels(n, m)
+    loop = SampledLoop(values)
+    stepper, obs, ctrl, ref = loop.stepper, loop.obs, loop.ctrl, loop.ref
+    x = loop.x0
+    labels = loop.labels
     rows: list[list[float]] = []
     divergence: DivergenceError | None = None
     width = len(csv_columns(n, m))
@@ -154,7 +133,7 @@ def simulate(values: Mapping[str, Any], mode: str, duration: float, engine: str 
         with np.errstate(all="ignore"):  # divergence is detected and reported, not warned about
             if mode == "sampled":
                 if k0 <= steps:
-                    _run_sampled(rows, steps, T, n, x, stepper, obs, ctrl, ref, labels, k0)
+                    loop.run(rows, steps, k0, x)
             else:
                 _run_continuous(rows, steps, T, n, x, stepper, obs, ctrl, ref, labels)
     except DivergenceError as exc:
@@ -170,39 +149,6 @@ def _law(ctrl: AdaptiveFuzzyController, t: float, x: Array, Yd: Array, dhat: Arr
         raise DivergenceError(t, str(exc)) from None
 
 
-def _run_sampled(rows: list[list[float]], steps: int, T: float, n: int, x: Array, stepper: PlantStepper,
-                 obs: DisturbanceObserver, ctrl: AdaptiveFuzzyController, ref: Any, labels: list[str], k0: int = 0) -> None:
-    """Samples ``k0..steps`` (``k0 > 0``: from the state where the compiled loop handed over)."""
-    apply, advance, check = stepper.apply, stepper.advance, stepper.check
-    estimate, update_observer, update_weights = obs.estimate, obs.update, ctrl.update_weights
-    append = rows.append
-    table = getattr(ref, "table", None)  # a reference that can be evaluated on the time grid in blocks
-    block: Array = np.empty(0)
-    for k in range(k0, steps + 1):
-        t = k * T
-        if table is not None:
-            j = k % REFERENCE_BLOCK
-            if j == 0 or k == k0:  # the block that holds sample k (the same one however the run began)
-                block = table(np.arange(k - j, min(k - j + REFERENCE_BLOCK, steps + 1)) * T, n)
-            Yd = block[j]
-        else:
-            Yd = ref(t, n)
-        dhat = estimate(x)
-        out = _law(ctrl, t, x, Yd, dhat)
-        u = apply(out.v)
-        row = _row(t, x, Yd, out, u, dhat, ctrl.W)
-        if not _finite(row):
-            raise DivergenceError(t, "non-finite control signal")
-        append(row)
-        if k == steps:
-            return
-        update_weights(out)
-        x_next = advance(t, x, u)
-        check(t + T, x_next, labels)
-        update_observer(x, x_next, _drive_input(obs, out))
-        x = x_next
-
-
 def _run_continuous(rows: list[list[float]], steps: int, T: float, n: int, x: Array, stepper: PlantStepper,
                     obs: DisturbanceObserver, ctrl: AdaptiveFuzzyController, ref: Any, labels: list[str]) -> None:
     N, m = x.size, obs.m
@@ -216,7 +162,8 @@ def _run_continuous(rows: list[list[float]], steps: int, T: float, n: int, x: Ar
         Yd = ref(t, n)
         out = _law(ctrl, t, xs, Yd, obs.estimate(xs, zhat), W)
         u = stepper.apply(out.v)
-        return np.concatenate((stepper.plant.dynamics(t, xs, u), obs.rate(zhat, xs, _drive_input(obs, out)),
+        drive = out.ur if obs.drive == "virtual_control" else out.v
+        return np.concatenate((stepper.plant.dynamics(t, xs, u), obs.rate(zhat, xs, drive),
                                ctrl.weight_rate(W, out).ravel()))
 
     s = np.concatenate((x, obs.zhat, ctrl.W.ravel()))
@@ -227,8 +174,8 @@ def _run_continuous(rows: list[list[float]], steps: int, T: float, n: int, x: Ar
         Yd = ref(t, n)
         dhat = obs.estimate(xs, zhat)
         out = _law(ctrl, t, xs, Yd, dhat, W)
-        row = _row(t, xs, Yd, out, stepper.apply(out.v), dhat, W)
-        if not _finite(row):
+        row = sample_row(t, xs, Yd, out, stepper.apply(out.v), dhat, W)
+        if not finite(row):
             raise DivergenceError(t, "non-finite control signal")
         rows.append(row)
         if k == steps:

@@ -10,8 +10,9 @@ One control sample ``k`` at ``t_k = k T`` runs, in this order:
 5. observer:   on ``x_{k+1}``: ``zhat_{k+1}`` from ``x_k, x_{k+1}, u_r,k``
                (:meth:`DisturbanceObserver.update`)                 (disturbance_observer)
 
-``dobc-sim --mode sampled`` calls these in one process; the nodes call the same
-functions on the values carried by their messages, so the two cannot drift apart.
+:class:`dobc_ros.core.sampled.SampledLoop` composes these into one sample
+(``dobc-sim --mode sampled``, the tests); the nodes call the same methods on the
+values carried by their messages, so the two cannot drift apart.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .errors import DivergenceError
-from .integrate import rk4_step, rk4_step_floats
+from .integrate import rk4_floats, rk4_step
 from .plants import Plant
 from .saturation import saturate
 
@@ -53,6 +54,8 @@ class PlantStepper:
         self.step = float(step)
         self.substeps = int(substeps)
         self.bound = float(bound)
+        #: the plant's float form and the RK4 step made from it (:func:`~dobc_ros.core.integrate.rk4_floats`)
+        self._float_step: tuple[Any, Any] = (None, None)
 
     def set_limits(self, lower: Array, upper: Array) -> None:
         """Change the actuator band (the "unknown actuator" case); applies from the next sample."""
@@ -66,22 +69,28 @@ class PlantStepper:
     def advance(self, t: float, x: Array, u: Array) -> Array:
         """Integrate from ``t`` over one period with ``u`` held; returns ``x(t + T)``.
 
-        With a plant that offers :attr:`~dobc_ros.core.plants.Plant.dynamics_floats`
-        the RK4 stages run on Python floats (:func:`~dobc_ros.core.integrate.rk4_step_floats`,
-        the same arithmetic as :func:`~dobc_ros.core.integrate.rk4_step`); if that
-        raises (``math`` overflow), the period is repeated with the array path.
+        With a plant that offers a float form (:attr:`~dobc_ros.core.plants.Plant.dynamics_floats`)
+        the RK4 stages run on Python floats (:func:`~dobc_ros.core.integrate.rk4_floats`,
+        the same arithmetic as :func:`~dobc_ros.core.integrate.rk4_step`, and the function the
+        compiled loop compiles); if that raises (``math`` overflow), the period is repeated with
+        the array path.
         """
         h = self.step
-        fast = self.plant.dynamics_floats
+        plant = self.plant
+        fast = plant.dynamics_floats
         if fast is not None:
+            if self._float_step[0] is not fast:
+                self._float_step = (fast, rk4_floats(fast))
+            step = self._float_step[1]
             try:
-                xs, us = np.asarray(x, dtype=float).tolist(), np.asarray(u, dtype=float).tolist()
+                xs = np.asarray(x, dtype=float).tolist()
+                us, p = np.asarray(u, dtype=float).tolist(), plant.dynamics_params
                 for i in range(self.substeps):
-                    xs = rk4_step_floats(fast, t + i * h, xs, us, h)
+                    xs = step(t + i * h, xs, us, p, h)
                 return np.array(xs)
             except (OverflowError, ValueError):
                 pass  # the array path below returns the inf/nan that the divergence check reports
-        f = self.plant.dynamics
+        f = plant.dynamics
         for i in range(self.substeps):
             x = rk4_step(f, t + i * h, x, h, u)
         return x
@@ -116,6 +125,4 @@ def build_plant_stepper(values: Mapping[str, Any], plant: Plant) -> PlantStepper
                         H, int(round(T / H)), float(values["divergence_bound"]))
 
 
-def state_labels(n: int, m: int) -> list[str]:
-    """``["x1_1", ..., "x1_m", ..., "xn_m"]``: ``xi_j`` is the (i-1)-th derivative of output j."""
-    return [f"x{i + 1}_{j + 1}" for i in range(n) for j in range(m)]
+from .labels import state_labels  # noqa: E402,F401  (re-exported: the labels live in core/labels.py)
