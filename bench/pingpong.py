@@ -30,8 +30,9 @@ import rclpy
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
+from dobc_ros.core.labels import state_labels
+from dobc_ros.messages import from_msg, to_msg
 from dobc_ros.nodes.common import LOOP_QOS, make_executor, spin_until
-from msg_tools.convert import from_msg, state_labels, to_msg
 
 LABELS = state_labels(2, 2)
 

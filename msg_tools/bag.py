@@ -40,7 +40,9 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
-from .convert import reference_labels, stamp_to_ns, state_labels, tracking_error_labels, vector_labels
+from dobc_ros.core.labels import reference_labels, state_labels, tracking_error_labels, vector_labels
+from dobc_ros.messages import stamp_to_ns
+
 from .errors import BagError, NotFoundError, ToolError, check_positive
 from .graph import DEFAULT_TIMEOUT, RosSession, absolute_name, import_message_class, subscription_qos
 

@@ -16,7 +16,7 @@ from sensor_msgs.msg import JointState
 
 from dobc_ros.core.records import write_csv
 from dobc_ros.core.simulate import csv_columns
-from msg_tools.convert import stamp_to_ns
+from dobc_ros.messages import stamp_to_ns
 
 TOPICS = ["state", "reference", "tracking_error", "command", "applied_input", "virtual_control", "disturbance_estimate", "fuzzy_weights"]
 

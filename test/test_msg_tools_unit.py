@@ -14,8 +14,8 @@ import yaml
 from rcl_interfaces.msg import ParameterType, ParameterValue
 
 from dobc_ros.core import params_file
+from dobc_ros.core.labels import reference_labels, state_labels, tracking_error_labels, vector_labels, weight_labels
 from msg_tools import bag, cli, param, topic
-from msg_tools.convert import reference_labels, state_labels, tracking_error_labels, vector_labels, weight_labels
 from msg_tools.errors import BagError, NotFoundError, ToolError, UsageError
 
 ROOT = Path(__file__).resolve().parents[1]

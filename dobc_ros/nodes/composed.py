@@ -3,7 +3,7 @@
 ``ros2 run dobc_ros composed --ros-args -r __ns:=/dobc --params-file FILE`` (or
 ``dobc-launch --composed``) creates the plant simulator, the disturbance
 observer, the adaptive fuzzy controller and the reference generator in one
-process and spins them on one executor (:func:`dobc_ros.nodes.common.make_executor`).
+process and spins them on one executor (:func:`dobc_ros.ros.executor.make_executor`).
 They are the same node classes, with the same names, topics, parameters and
 ``/diagnostics`` as in their own processes; only the transport differs: the
 messages between them stay inside one DDS participant, so a control step needs
@@ -12,7 +12,7 @@ isolation, no per-node respawn), and the four share one core. Measured in
 docs/PERFORMANCE.md.
 
 The process ends when the first node finishes (the plant at ``stop_time``), with
-that node's exit code (:func:`dobc_ros.nodes.common.run_nodes`).
+that node's exit code (:func:`dobc_ros.ros.executor.run_nodes`).
 """
 
 from __future__ import annotations

@@ -1,45 +1,40 @@
 """plant_simulator: the true plant behind its (unknown) saturating actuator.
 
-Subscribes ``command`` (v); publishes ``state`` (x), ``applied_input``
-(u = sat(v)) and, in lockstep, ``/clock``. The integration is
-:class:`dobc_ros.core.step.PlantStepper`, the same code ``dobc-sim`` runs.
+Subscribes ``command`` (v); publishes ``state`` (x), ``applied_input`` (u = sat(v)) and, in lockstep,
+``/clock``. The integration is :class:`dobc_ros.core.step.PlantStepper`, the same code ``dobc-sim`` runs;
+when to step is :class:`dobc_ros.sync.PlantLockstep` or :class:`dobc_ros.sync.PlantRealtime`.
 
-Lockstep: publishes x_0 once its subscribers are matched, then advances one
-control period each time the command stamped with the current sample arrives;
-if none arrives within 0.25 s it re-sends the current state (receivers ignore
-duplicates), so a message lost to a discovery race cannot stall the loop.
-Real time: a steady-clock timer at ``control_rate`` applies the newest command,
-or zero input once the newest command is older than ``stale_after_periods``.
-The plant's time is locked to the wall clock: sample k is stamped t0 + k T
-(never ahead of the wall clock), and a tick that comes late advances every
-period that has passed with the input held (what a physical plant behind a
-zero-order hold does when its controller is late), so stamps, the plant's t and
-y_d(t) stay consistent.
+Lockstep: publishes x_0 once its subscribers are matched, then advances one control period each time the
+command stamped with the current sample arrives; if none arrives within 0.25 s it re-sends the current state
+(receivers answer it again), so a message lost to a discovery race cannot stall the loop.
+Real time: a steady-clock timer at ``control_rate`` applies the newest command, or zero input once the newest
+command is older than ``stale_after_periods``. The plant's time is locked to the wall clock: sample k is
+stamped t0 + k T (never ahead of the wall clock), and a tick that comes late advances every period that has
+passed with the input held (a physical plant behind a zero-order hold), so stamps, t and y_d(t) agree.
 
-Exit codes: 0 finished (``stop_time``) or stopped, 1 bad parameters, 3 diverged.
+Exit codes (:class:`dobc_ros.exit_codes.ExitCode`): OK finished (``stop_time``) or stopped, ERROR bad
+parameters, DIVERGED.
 """
 
 from __future__ import annotations
 
 import time
-from collections import deque
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
-from rclpy.clock import Clock, ClockType
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
 from dobc_ros.core.build import build_plant
 from dobc_ros.core.config import PLANT
 from dobc_ros.core.errors import DivergenceError
+from dobc_ros.core.labels import state_labels, vector_labels
 from dobc_ros.core.step import build_plant_stepper
-from dobc_ros.nodes.common import CLOCK_QOS, LOOP_QOS, LOOP_TOPICS, TOPIC_APPLIED, TOPIC_CLOCK, TOPIC_COMMAND, TOPIC_STATE, DobcNode, LoopTiming, run_node
-from msg_tools.convert import MessageError, from_msg, ns_to_stamp, state_labels, to_msg, vector_labels
-
-RESEND_AFTER = 0.25  # s of wall time without the current command before the state is re-sent (lockstep)
-MAX_CATCH_UP = 1000  # periods one late real-time tick may advance at most (beyond that the plant's time falls behind)
-START_SETTLE = 1.0   # s to wait after the subscribers are matched, before x_0: graph discovery precedes endpoint matching
+from dobc_ros.exit_codes import ExitCode
+from dobc_ros.messages import ns_to_stamp
+from dobc_ros.nodes.common import DobcNode, run_nodes
+from dobc_ros.ros.topics import CLOCK_QOS, LOOP_QOS, LOOP_TOPICS, TOPIC_APPLIED, TOPIC_CLOCK, TOPIC_COMMAND, TOPIC_STATE
+from dobc_ros.sync import PlantLockstep, PlantRealtime, Sample, StartGate
 
 
 class PlantSimulator(DobcNode):
@@ -53,188 +48,137 @@ class PlantSimulator(DobcNode):
         self.x = np.asarray(v["initial_state"], dtype=float)
         self.k = 0
         self.stop_k = int(round(v["stop_time"] / self.T)) if v["stop_time"] > 0 else None
-        self.exit_code: int | None = None
-        self.state_labels = state_labels(self.n, self.m)
-        self.cmd_labels = vector_labels("v", self.m)
-        self.u_labels = vector_labels("u", self.m)
+        self.labels = dict(x=state_labels(self.n, self.m), v=vector_labels("v", self.m), u=vector_labels("u", self.m))
         self.pub_state = self.create_publisher(JointState, TOPIC_STATE, LOOP_QOS)
         self.pub_applied = self.create_publisher(JointState, TOPIC_APPLIED, LOOP_QOS)
         self.create_subscription(JointState, TOPIC_COMMAND, self.on_command, LOOP_QOS)
-        self.timing = LoopTiming(self.T)
-        self.latency: deque[float] = deque(maxlen=20000)
-        self._sent_at: dict[int, float] = {}
-        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
-        if self.lockstep:
+        self.gate = StartGate()
+        self.t0_ns, self._t0_wall = 0, time.monotonic()
+        self.sync: PlantLockstep | PlantRealtime
+        if self.params.lockstep:
+            self.sync = PlantLockstep(self.diag)
             self.pub_clock = self.create_publisher(ClockMsg, TOPIC_CLOCK, CLOCK_QOS)
-            self.started = False
-            self._ready_since: float | None = None
-            self._last_sent = 0.0
-            self.create_timer(0.02, self.lockstep_watch, clock=self._wall)
+            self.create_timer(0.02, self.lockstep_watch, clock=self.steady)
         else:
-            self.latest_cmd: tuple[int, np.ndarray, float] | None = None
+            self.sync = PlantRealtime(self.diag, self.T_ns, self.timing, self.params.stale_limit)
             self.t0_ns = self.get_clock().now().nanoseconds
-            self._t0_wall = time.monotonic()
-            self.started = False  # real time too starts once its peers are matched, so t = 0 is not spent open loop
-            self._ready_since = None
-            self.early_ticks = 0
-            self._tick_timer = self.create_timer(self.T, self.realtime_tick, clock=self._wall)
+            self.diag.sources += [self.timing.summary, self.realtime_diagnostics]
+            self._tick_timer = self.create_timer(self.T, self.realtime_tick, clock=self.steady)
 
-    # ------------------------------------------------------------ shared
     def stamp(self) -> int:
         """Stamp of the current sample: simulation time k T (lockstep) or t0 + k T in ROS time (real time)."""
-        return self.k * self.T_ns if self.lockstep else self.t0_ns + self.k * self.T_ns
+        return self.t0_ns + self.k * self.T_ns
 
     def publish_state(self) -> None:
         """Publish the current sample: ``state`` first (the loop's critical path), then ``/clock`` (lockstep)."""
         s = self.stamp()
-        self._sent_at[s] = time.monotonic()
-        if len(self._sent_at) > 1000:
-            for key in sorted(self._sent_at)[:500]:
-                del self._sent_at[key]
-        self.pub_state.publish(to_msg(JointState(), self.x, self.state_labels, s))
-        if self.lockstep:
+        self.sync.sending(s, time.monotonic())
+        self.pub_state.publish(self.message(self.x, self.labels["x"], s))
+        if self.params.lockstep:
             msg = ClockMsg()
             ns_to_stamp(s, msg.clock)
             self.pub_clock.publish(msg)
-        self._last_sent = time.monotonic()
+        self.sync.sent(time.monotonic())
 
     def apply_parameter_changes(self) -> None:
-        changes = self.take_parameter_changes()
+        changes, v = self.params.take_changes(), self.values
         if "saturation_lower" in changes or "saturation_upper" in changes:
-            self.stepper.set_limits(np.asarray(self.values["saturation_lower"]), np.asarray(self.values["saturation_upper"]))
+            self.stepper.set_limits(np.asarray(v["saturation_lower"]), np.asarray(v["saturation_upper"]))
         if "uncertainty_gain" in changes or "disturbance_gain" in changes:
-            self.plant.uncertainty_gain = float(self.values["uncertainty_gain"])
-            self.plant.disturbance_gain = float(self.values["disturbance_gain"])
+            self.plant.uncertainty_gain = float(v["uncertainty_gain"])
+            self.plant.disturbance_gain = float(v["disturbance_gain"])
         if "divergence_bound" in changes:
-            self.stepper.bound = float(self.values["divergence_bound"])
+            self.stepper.bound = float(v["divergence_bound"])
 
     def step(self, v: np.ndarray, periods: int = 1) -> None:
-        """Apply ``v`` for ``periods`` periods (1 but for a late real-time tick) from the current sample:
-        publish x_{k+periods}, then u_k.
-
-        ``applied_input`` (u_k) goes out after the new state, which is what the
-        other nodes wait for; at the last sample or on divergence it goes out alone.
-        """
+        """Apply ``v`` for ``periods`` periods (1 but for a late real-time tick): publish x_{k+periods}, then u_k
+        (after the new state, which the other nodes wait for; at the last sample or on divergence alone)."""
         self.apply_parameter_changes()
         u = self.stepper.apply(v)
-        applied = to_msg(JointState(), u, self.u_labels, self.stamp())
+        applied = self.message(u, self.labels["u"], self.stamp())
         if self.stop_k is not None and self.k >= self.stop_k:
             self.pub_applied.publish(applied)
-            self.get_logger().info(f"stop_time reached at t={self.k * self.T:.6g} s after {self.k} steps"
-                                   + ("" if self.lockstep else f" ({self.timing.ticks} ticks, {self.early_ticks} early ticks held)"))
-            self.exit_code = 0
-            self.finish(0)
+            sync = self.sync
+            early = f" ({self.timing.ticks} ticks, {sync.early_ticks} early ticks held)" if isinstance(sync, PlantRealtime) else ""
+            self.get_logger().info(f"stop_time reached at t={self.k * self.T:.6g} s after {self.k} steps{early}")
+            self.finish(ExitCode.OK)
             return
         for _ in range(periods if self.stop_k is None else min(periods, self.stop_k - self.k)):
             t = self.k * self.T
             x_next = self.stepper.advance(t, self.x, u)
             try:
-                self.stepper.check(t + self.T, x_next, self.state_labels)
+                self.stepper.check(t + self.T, x_next, self.labels["x"])
             except DivergenceError as exc:
                 self.pub_applied.publish(applied)
                 self.get_logger().error(str(exc))
-                self.set_status(DiagnosticStatus.ERROR, str(exc))
-                self.exit_code = 3
-                self.finish(3)
+                self.status(DiagnosticStatus.ERROR, str(exc))
+                self.finish(ExitCode.DIVERGED)
                 return
-            self.x = x_next
-            self.k += 1
+            self.x, self.k = x_next, self.k + 1
         self.publish_state()
         self.pub_applied.publish(applied)
 
-    # ------------------------------------------------------------ lockstep
-    def lockstep_watch(self) -> None:
-        now = time.monotonic()
-        if not self.started:
-            if self.peers_matched():
-                self._ready_since = self._ready_since or now
-                if now - self._ready_since >= START_SETTLE:
-                    self.started = True
-                    self.get_logger().info("peers matched: starting the lockstep run")
-                    self.publish_state()
-            return
-        if now - self._last_sent > RESEND_AFTER:
-            self.publish_state()  # idempotent: receivers ignore a stamp they have processed
-        self.diag_values.update(step=str(self.k), sim_time=f"{self.k * self.T:.6f}")
-
     def peers_matched(self) -> bool:
-        """Lockstep start condition: ``start_after_subscribers`` on ``state``, a command publisher, and the
-        extra subscribers (recorders, ``start_after_subscribers - 3``) on every other loop topic."""
+        """Start condition: ``start_after_subscribers`` on ``state``, a command publisher, and the extra
+        subscribers (recorders, ``start_after_subscribers - 3``) on every other loop topic."""
         need = int(self.values["start_after_subscribers"])
         if self.pub_state.get_subscription_count() < need:
             return False
         ns = self.get_namespace().rstrip("/")
         if self.count_publishers(f"{ns}/{TOPIC_COMMAND}") < 1:
             return False
-        extra = max(0, need - 3)
-        return all(self.count_subscribers(f"{ns}/{t}") >= extra for t in LOOP_TOPICS)
+        return all(self.count_subscribers(f"{ns}/{t}") >= max(0, need - 3) for t in LOOP_TOPICS)
 
     def on_command(self, msg: JointState) -> None:
-        try:
-            s, v = from_msg(msg, self.cmd_labels)
-        except MessageError as exc:
-            self.reject(TOPIC_COMMAND, str(exc))
+        sample = self.receive(TOPIC_COMMAND, msg, self.labels["v"])
+        if sample is None:
             return
-        if self.lockstep:
-            if not self.started or s < self.stamp():
-                self.count_old(TOPIC_COMMAND)  # a repeat of an older sample: already applied
-                return
-            if s > self.stamp():
-                self.reject(TOPIC_COMMAND, f"stamp from the future: {s} ns > current sample {self.stamp()} ns")
-                return
-            self.accept(TOPIC_COMMAND)
-            self.step(v)
-            return
-        # a command must answer a recent state sample, newer than the one of the command in use
-        if not self.realtime_stamp_ok(TOPIC_COMMAND, s, self.latest_cmd[0] if self.latest_cmd else None, self.T_ns,
-                                      known=self._sent_at):
-            return
-        self.latency.append(time.monotonic() - self._sent_at[s])
-        self.latest_cmd = (s, v, time.monotonic())
-
-    # ------------------------------------------------------------ real time
-    def realtime_tick(self) -> None:
-        if not self.started:
-            now = time.monotonic()
-            if not self.peers_matched():
-                return
-            self._ready_since = self._ready_since or now
-            if now - self._ready_since < START_SETTLE:
-                return
-            self.started = True
-            late = self.set_time_origin()
-            self.get_logger().info(f"peers matched: starting the real-time run (t = 0 at this tick's schedule, {1e3 * late:.3f} ms ago)")
-            self.publish_state()
-            return
-        due = int((time.monotonic() - self._t0_wall) / self.T)  # whole periods since t0 by the wall clock
-        if due <= self.k:
-            # a tick before sample k + 1 is due: after a late tick (which advanced every elapsed period) the
-            # timer fires its missed calls back to back; advancing on them stamped samples ahead of the wall
-            # clock (by up to 5.7 ms at 200 Hz, measured). Held and counted; the next due tick advances.
-            self.early_ticks += 1
-            self.diag_values["early_ticks"] = str(self.early_ticks)
-            return
-        self.timing.tick()
-        limit = self.stale_limit
-        cmd = self.latest_cmd
-        age = time.monotonic() - cmd[2] if cmd is not None else float("inf")
-        self.timing.ages["command"] = age if cmd is not None else -1.0
-        if cmd is None or age > limit:
-            v = np.zeros(self.m)
-            if self.k > 0:
-                self.set_status(DiagnosticStatus.WARN, f"no command for more than {self.values['stale_after_periods']} periods: applying zero input")
+        if isinstance(self.sync, PlantLockstep):
+            if self.sync.offer(sample, self.stamp(), self.gate.started):
+                self.step(sample.values)
         else:
-            v = cmd[1]
-            self.set_status(DiagnosticStatus.OK, "ok")
-        self.step(v, min(due - self.k, MAX_CATCH_UP))
+            self.sync.offer(sample, self.now())
+
+    def lockstep_watch(self) -> None:
+        """20 ms steady timer (lockstep): start once the peers are matched, re-send a state left unanswered."""
+        now = time.monotonic()
+        if self.gate.ready(not self.gate.started and self.peers_matched(), now):
+            self.get_logger().info("peers matched: starting the lockstep run")
+            self.publish_state()
+        elif self.gate.started:
+            if self.sync.resend_due(now):  # type: ignore[union-attr]
+                self.publish_state()  # receivers answer a re-sent sample again without recomputing
+            self.diag.values.update(step=str(self.k), sim_time=f"{self.k * self.T:.6f}")
+
+    def realtime_tick(self) -> None:
+        """The plant's clock (real time): advance every period due with the newest fresh command, or zero input."""
+        sync = self.sync
+        assert isinstance(sync, PlantRealtime)
+        if not self.gate.started:
+            if self.gate.ready(self.peers_matched(), time.monotonic()):
+                late = self.set_time_origin()
+                self.get_logger().info(f"peers matched: starting the real-time run (t = 0 at this tick's schedule, "
+                                       f"{1e3 * late:.3f} ms ago)")
+                self.publish_state()
+            return
+        periods = sync.periods_due(time.monotonic() - self._t0_wall, self.k)
+        if periods == 0:
+            return  # an early tick (after a late one, the timer fires its missed calls back to back): held
+        cmd: Sample | None = sync.input_for(self.now())
+        if cmd is None and self.k > 0:
+            self.status(DiagnosticStatus.WARN, f"no command for more than {self.values['stale_after_periods']} "
+                                               "periods: applying zero input")
+        elif cmd is not None:
+            self.status(DiagnosticStatus.OK, "ok")
+        self.step(cmd.values if cmd is not None else np.zeros(self.m), periods)
 
     def set_time_origin(self) -> float:
         """t = 0 (real time): the scheduled time of the current timer tick, in ROS time and on the steady clock.
 
-        Not the moment the tick ran: it may run late, and with that lateness in the origin every later tick
-        that is less late would find fewer whole periods elapsed than it advances, and stamps would lead
-        the wall clock by up to a period. Ticks run at or after their schedule, so from the schedule's origin
-        ``t0 + k T`` stays at or behind the time the sample is published. Returns how late the tick ran [s].
+        Not the moment the tick ran: with its lateness in the origin, a later, less late tick would find fewer
+        whole periods elapsed than it advances, and stamps would lead the wall clock by up to a period. Ticks
+        run at or after their schedule, so ``t0 + k T`` stays at or behind the publication. Returns how late
+        the tick ran [s].
         """
         ros_now, mono_now = self.get_clock().now().nanoseconds, time.monotonic()
         until = self._tick_timer.time_until_next_call()
@@ -243,19 +187,21 @@ class PlantSimulator(DobcNode):
         self.t0_ns = ros_now - int(round(late * 1e9))
         return late
 
-    def publish_diagnostics(self, final: bool = False) -> None:
-        """/diagnostics with the sense-to-actuate latency (state stamp -> command received) of real time."""
-        if self.latency:
-            lat = np.asarray(self.latency)
-            self.diag_values.update(latency_p50_ms=f"{1e3 * np.percentile(lat, 50):.3f}",
-                                    latency_p99_ms=f"{1e3 * np.percentile(lat, 99):.3f}",
-                                    latency_max_ms=f"{1e3 * lat.max():.3f}")
-        super().publish_diagnostics(final)
+    def realtime_diagnostics(self) -> dict[str, str]:
+        """The sense-to-actuate latency (state stamp -> command received) and the early ticks held."""
+        sync = self.sync
+        assert isinstance(sync, PlantRealtime)
+        out = {"early_ticks": str(sync.early_ticks)} if sync.early_ticks else {}
+        if sync.latency:
+            lat = np.asarray(sync.latency)
+            out.update(latency_p50_ms=f"{1e3 * np.percentile(lat, 50):.3f}",
+                       latency_p99_ms=f"{1e3 * np.percentile(lat, 99):.3f}", latency_max_ms=f"{1e3 * lat.max():.3f}")
+        return out
 
 
 def main(args: list[str] | None = None) -> int:
     """Console entry point: ``ros2 run dobc_ros plant_simulator``."""
-    return run_node(PlantSimulator, args)
+    return run_nodes([PlantSimulator], args)
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""numpy <-> message conversions for every dobc_ros topic.
+"""numpy <-> message conversions for every dobc_ros topic (fills the message objects it is given: no rclpy import).
 
 Every loop topic carries a ``sensor_msgs/msg/JointState``:
 
@@ -18,7 +18,8 @@ Malformed messages raise :class:`MessageError` with the reason, written
 ``<cause>: <detail>``: the cause (the text before the first colon) is one of a
 fixed set (``empty message``, ``wrong size``, ``missing labels``, ``labels do
 not match``, ``non-finite value``, ``absurd magnitude``, ``malformed stamp``), so a node can count
-and rate-limit refusals per cause; the detail names the values.
+and rate-limit refusals per cause; the detail names the values. The labels are
+:mod:`dobc_ros.core.labels`.
 """
 
 from __future__ import annotations
@@ -37,33 +38,6 @@ MAGNITUDE_LIMIT = 1e12
 
 class MessageError(ValueError):
     """A message that cannot be used: wrong size, wrong labels, non-finite or absurd values."""
-
-
-# ------------------------------------------------------------------ labels per topic
-
-def state_labels(n: int, m: int) -> list[str]:
-    """``xi_j``: the (i-1)-th derivative of output j."""
-    return [f"x{i + 1}_{j + 1}" for i in range(n) for j in range(m)]
-
-
-def vector_labels(prefix: str, m: int) -> list[str]:
-    """``prefix_1 .. prefix_m``."""
-    return [f"{prefix}_{j + 1}" for j in range(m)]
-
-
-def reference_labels(n: int, m: int) -> list[str]:
-    """``ydk_j``: the k-th derivative (k = 0..n) of the reference of output j."""
-    return [f"yd{k}_{j + 1}" for k in range(n + 1) for j in range(m)]
-
-
-def tracking_error_labels(m: int) -> list[str]:
-    """``e_j`` then ``es_j``."""
-    return vector_labels("e", m) + vector_labels("es", m)
-
-
-def weight_labels(r: int, m: int) -> list[str]:
-    """``w_norm`` then ``W<rule>_<output>`` row-major."""
-    return ["w_norm"] + [f"W{i + 1}_{j + 1}" for i in range(r) for j in range(m)]
 
 
 # ------------------------------------------------------------------ stamps
