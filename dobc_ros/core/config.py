@@ -148,40 +148,84 @@ def defaults() -> dict[str, Any]:
 RCL_PARAMETERS = ("use_sim_time", "start_type_description_service", "start_parameter_event_publisher")
 
 
-def load_params_file(path: str | Path) -> dict[str, Any]:
-    """Read a ROS 2 parameters YAML file and merge all its sections.
+#: the namespace ``dobc-launch`` and the launch file start the nodes in; ``dobc-sim`` resolves a file for it
+DEFAULT_NAMESPACE = "/dobc"
 
-    Nested mappings become dotted names, as ROS does. A name given twice with
-    different values in different sections is an error, as is an unknown name.
+
+def _rcl_own(name: str) -> bool:
+    """rclpy's own parameters (every ``param dump`` has them): the nodes handle them, ``dobc-sim`` ignores them."""
+    return name in RCL_PARAMETERS or name.startswith("qos_overrides.")
+
+
+def load_params_file(path: str | Path | Sequence[str | Path], namespace: str = DEFAULT_NAMESPACE) -> dict[str, Any]:
+    """The parameter set the four nodes receive from a ROS 2 parameters file, as one mapping.
+
+    The file is read with rcl's rules (:mod:`dobc_ros.core.params_file`: its
+    typing, so ``delta: 5e-4`` is a double, and its node-name matching). Each
+    node's parameters are resolved for its fully qualified name
+    ``<namespace>/<node>`` (``/dobc/plant_simulator`` ...), as rclpy resolves
+    them when the node starts with ``--params-file``, and only the parameters
+    that node declares (:data:`SCHEMA`) are kept. The four results are then
+    combined into one mapping:
+
+    * a parameter declared by several nodes (``n``, ``plant``,
+      ``gain_determinant`` ...) must get the same value in each node that is
+      given one, otherwise the nodes would disagree and the file is refused;
+    * a name that is not a parameter of the package is refused, and so is a
+      parameter given only to nodes that do not declare it (``gamma`` in the
+      plant's section) or a section that applies to none of the four nodes
+      (``adaptive_fuzzy_controller:`` is the root namespace's node, not
+      ``/dobc/adaptive_fuzzy_controller``: write ``/**/adaptive_fuzzy_controller``);
+    * rclpy's own parameters (``use_sim_time``, ``qos_overrides.*`` ...) are skipped.
+
+    Parameters
+    ----------
+    path : str or Path, or a sequence of them
+        The file(s), merged in order as repeated ``--params-file`` arguments are.
+    namespace : str
+        The nodes' namespace (default ``/dobc``).
+
+    Returns
+    -------
+    dict
+        Parameter name -> value as written (an integer literal for a double
+        stays an int here; :func:`validate` converts it).
 
     Raises
     ------
     ConfigError
-        File unreadable, not a ROS 2 parameters file, unknown or conflicting names.
+        File unreadable, refused by rcl's rules, unknown or conflicting names.
     """
-    p = Path(path)
-    try:
-        doc = yaml.safe_load(p.read_text())
-    except OSError as exc:
-        raise ConfigError(f"cannot read config {p}: {exc.strerror}") from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"config {p} is not valid YAML: {exc}") from None
-    if not isinstance(doc, dict) or not doc:
-        raise ConfigError(f"config {p} is not a ROS 2 parameters file (expected '<node>: ros__parameters:')")
+    sections = params_file.read(path)
+    where = path if isinstance(path, (str, Path)) else ", ".join(map(str, path))
+    ns = namespace.rstrip("/")
+    fqn = {node: f"{ns}/{node}" for node in NODES}
+    unused = [s.key for s in sections.values() if not any(params_file.matches(s.key, f) for f in fqn.values())]
+    if unused:
+        raise ConfigError(f"config {where}: section {unused[0]!r} applies to none of {', '.join(fqn.values())} "
+                          f"(a name without a namespace is the root namespace's node: write '/**/<node>')")
     merged: dict[str, Any] = {}
-    origin: dict[str, str] = {}
-    for section, body in doc.items():
-        if not isinstance(body, dict) or "ros__parameters" not in body:
-            raise ConfigError(f"config {p}: section {section!r} has no 'ros__parameters' mapping")
-        for name, value in _flatten(body["ros__parameters"] or {}).items():
-            if name in RCL_PARAMETERS or name.startswith("qos_overrides."):
-                continue  # rclpy's own (every `param dump` has them): the nodes handle them, dobc-sim ignores them
-            if name not in SCHEMA:
-                raise ConfigError(f"config {p}: unknown parameter {name!r} in section {section!r}")
-            if name in merged and merged[name] != value:
-                raise ConfigError(f"config {p}: parameter {name!r} is {merged[name]!r} in {origin[name]!r} but {value!r} in {section!r}")
-            merged[name] = value
-            origin[name] = str(section)
+    given_by: dict[str, str] = {}
+    undeclared: dict[str, str] = {}
+    for node, name in fqn.items():
+        for pname, value in params_file.resolve(sections, name).items():
+            if _rcl_own(pname):
+                continue
+            if pname not in SCHEMA:
+                raise ConfigError(f"config {where}: unknown parameter {pname!r} (given to {name})")
+            if node not in SCHEMA[pname].nodes:
+                undeclared.setdefault(pname, name)
+                continue
+            if pname in merged and merged[pname] != value:
+                raise ConfigError(f"config {where}: parameter {pname!r} is {merged[pname]!r} for {given_by[pname]} "
+                                  f"but {value!r} for {name}")
+            merged[pname] = value
+            given_by.setdefault(pname, name)
+    for pname, name in undeclared.items():
+        if pname not in merged:
+            owners = ", ".join(SCHEMA[pname].nodes)
+            raise ConfigError(f"config {where}: parameter {pname!r} is given only to {name}, which does not declare it "
+                              f"(it is a parameter of {owners})")
     return merged
 
 
