@@ -41,6 +41,10 @@
     wrench_profile: pulse
     wrench_start: 12.0
     wrench_duration: 0.5
+# Tuning. The observer and controller gains below are those of config/manipulator.yaml (the same arm with a
+# 20 % payload error in the library plant) unchanged; only the torque limits above were changed, and only after
+# the run from rest diverged with the old ones. Measured with this file (dobc-sim, 25 s, docs/ROBOTS.md): after
+# 5 s, RMS e = 0.00054 / 0.0017 rad and max |e| = 0.0014 / 0.0042 rad, saturated 1 % of the samples.
 /**/disturbance_observer:
   ros__parameters:
     urdf_file: models/two_link_arm.urdf

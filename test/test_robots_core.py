@@ -408,3 +408,12 @@ def test_cli_reports_a_bad_urdf_in_one_line(tmp_path, capsys, monkeypatch):
     assert sim.command(str(cfg), "sampled", 1.0, str(tmp_path / "o.csv")) == 1
     err = [line for line in capsys.readouterr().err.splitlines() if "error" in line.lower()]
     assert len(err) == 1 and "does not parse" in err[0], err
+
+
+def test_bench_mujoco_step_smoke():
+    """bench/mujoco_step.py runs and prints its tables (no time asserted)."""
+    _pin()
+    _mujoco()
+    out = subprocess.run([sys.executable, str(ROOT / "bench" / "mujoco_step.py"), "--duration", "0.05", "--repeats", "1"],
+                         cwd=ROOT, capture_output=True, text=True, timeout=300, check=True).stdout
+    assert "| urdf + mujoco | plant |" in out and "mujoco.mj_step" in out

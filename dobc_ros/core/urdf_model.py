@@ -169,16 +169,25 @@ class UrdfArm:
             raise ConfigError(f"the reduced URDF model has nq={model.nq}, nv={model.nv}, expected {len(joints)}")
         self._q = np.zeros(model.nq)
         self._v = np.zeros(model.nv)
+        self._in_order = bool(np.array_equal(self._idx, np.arange(len(joints))))
+        self._perm = np.ix_(self._idx, self._idx)
+        self._lower = np.tril_indices(len(joints), -1)
 
     def terms(self, q: Array, qd: Array) -> tuple[Array, Array]:
         """``(M(q), h(q, q'))`` in ``joints`` order: shapes (m, m) [kg m^2 / kg] and (m,) [N m / N]."""
-        pin, idx = self.pin, self._idx
-        self._q[idx] = q
-        self._v[idx] = qd
-        M = np.array(pin.crba(self.model, self.data, self._q))
-        M = np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle
-        h = np.array(pin.nonLinearEffects(self.model, self.data, self._q, self._v))
-        return M[np.ix_(idx, idx)], h[idx]
+        pin = self.pin
+        if self._in_order:  # joints listed root to tip: no permutation (the common case; fancy indexing costs us)
+            qm, vm = np.asarray(q, dtype=float), np.asarray(qd, dtype=float)
+        else:
+            qm, vm = self._q, self._v
+            qm[self._idx] = q
+            vm[self._idx] = qd
+        M = np.array(pin.crba(self.model, self.data, qm))
+        M[self._lower] = M.T[self._lower]  # crba fills the upper triangle
+        h = np.array(pin.nonLinearEffects(self.model, self.data, qm, vm))
+        if self._in_order:
+            return M, h
+        return M[self._perm], h[self._idx]
 
 
 class UrdfPlant(Plant):
