@@ -2,8 +2,10 @@
 # (models/two_link_arm.urdf, Pinocchio), the simulated robot is MuJoCo (models/two_link_arm.xml).
 # docs/ROBOTS.md describes both models and how this file was tuned.
 #
-#   dobc-sim --config config/two_link_urdf.yaml -o run.csv      (run from the repository root: the model
-#                                                                paths below are relative to the working directory)
+#   dobc-sim --config config/two_link_urdf.yaml -o run.csv
+#
+# Model paths: package://dobc_ros/models/... is the file in this checkout or in <prefix>/share/dobc_ros/models
+# (where setup.py installs them); a plain path is relative to the working directory.
 #
 # plant: urdf        -> every node's model: F = -M(q)^-1 h(q, q'), G = M(q)^-1 of the URDF (the nominal arm,
 #                       = plant two_link_arm: Slotine & Li's arm, horizontal plane)
@@ -23,7 +25,7 @@
 /**/plant_simulator:
   ros__parameters:
     true_plant: mujoco
-    mjcf_file: models/two_link_arm.xml
+    mjcf_file: package://dobc_ros/models/two_link_arm.xml
     use_mjcf_timestep: false                     # MuJoCo steps at integration_step (= the MJCF's 1 ms)
     integration_step: 0.001                      # one MuJoCo step (implicitfast) per 1 kHz control period
     initial_state: [0.0, 0.0, 0.0, 0.0]          # at rest, q = 0; the reference starts at q2d(0) = 0.38 rad
@@ -47,13 +49,13 @@
 # 5 s, RMS e = 0.00054 / 0.0017 rad and max |e| = 0.0014 / 0.0042 rad, saturated 1 % of the samples.
 /**/disturbance_observer:
   ros__parameters:
-    urdf_file: models/two_link_arm.urdf
+    urdf_file: package://dobc_ros/models/two_link_arm.urdf
     observer_gain: [100.0]                       # K = 100 I
     initial_disturbance_estimate: [0.0, 0.0]
     observer_drive: virtual_control              # eq. (46)
 /**/adaptive_fuzzy_controller:
   ros__parameters:
-    urdf_file: models/two_link_arm.urdf
+    urdf_file: package://dobc_ros/models/two_link_arm.urdf
     scheme: section5
     k: [5.0]                                     # e_s = e' + 5 e
     gamma: 5.0                                   # error poles at -5, -5

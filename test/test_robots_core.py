@@ -248,28 +248,26 @@ def _inputs(steps):
     return np.stack((3.0 * np.sin(2.0 * t) + 1.0, -2.0 * np.cos(3.0 * t)), axis=1)
 
 
-def test_mujoco_rk4_follows_the_library_arm_over_1s_with_zoh_input(tmp_path):
+def test_mujoco_follows_the_library_arm_over_1s_with_zoh_input(tmp_path):
     """Same dynamics (the nominal arm without payload, damping or friction) => same trajectory.
 
     MuJoCo's RK4 and the library's RK4 at 1 ms integrate the same ODE; what is left is round-off
-    of two different computations of M and h (CRBA vs closed form): measured 2e-14 rad at 1 s,
-    asserted at 1e-9. A gear of 2 on the elbow checks the torque scaling u / gear.
+    of two different computations of M and h (CRBA vs closed form): measured 4.4e-16 at worst over
+    the 1000 samples, asserted at 1e-12. MuJoCo's semi-implicit Euler (and implicitfast, the same
+    without damping) is first order in h: measured 2.1e-3 at worst, asserted at 5e-3.
+    A gear of 2 on the elbow checks the torque scaling ctrl = u / gear.
     """
     _mujoco()
     x0 = np.array([0.3, -0.5, 0.2, 0.1])
-    mj = _stepper(_mujoco_plant(_nominal(tmp_path)), x0)
     ref = PlantStepper(TwoLinkArm(uncertainty_gain=0.0, disturbance_gain=0.0), -50 * np.ones(2), 50 * np.ones(2), 1e-3, 1, 1e3)
-    xa, xb = x0.copy(), x0.copy()
-    for k, u in enumerate(_inputs(1000)):
-        xa, xb = mj.advance(k * 1e-3, xa, u), ref.advance(k * 1e-3, xb, u)
-    assert abs(xa[0] - x0[0]) > 0.1  # it moved
-    assert_allclose(xa, xb, atol=1e-9)
-    # MuJoCo's default integrator (semi-implicit Euler) is first order: close, not equal
-    eu = _stepper(_mujoco_plant(_nominal(tmp_path, "Euler", name="euler.xml")), x0)
-    xe = x0.copy()
-    for k, u in enumerate(_inputs(1000)):
-        xe = eu.advance(k * 1e-3, xe, u)
-    assert_allclose(xe, xb, atol=2e-2)
+    for integrator, tol in (("RK4", 1e-12), ("Euler", 5e-3), ("implicitfast", 5e-3)):
+        mj = _stepper(_mujoco_plant(_nominal(tmp_path, integrator, name=f"{integrator}.xml")), x0)
+        xa, xb, worst = x0.copy(), x0.copy(), 0.0
+        for k, u in enumerate(_inputs(1000)):
+            xa, xb = mj.advance(k * 1e-3, xa, u), ref.advance(k * 1e-3, xb, u)
+            worst = max(worst, float(np.abs(xa - xb).max()))
+        assert abs(xa[0] - x0[0]) > 0.1  # it moved
+        assert worst < tol, (integrator, worst)
 
 
 def test_mujoco_rigid_body_terms_equal_the_library_arm(tmp_path):
@@ -356,6 +354,16 @@ def test_urdf_model_in_the_loop_equals_the_library_model(monkeypatch):
     assert_allclose(a.data, b.data, rtol=0, atol=1e-9)
 
 
+def test_package_uris_resolve_to_the_shipped_models(tmp_path, monkeypatch):
+    from dobc_ros.core.robots import resolve_model_path
+
+    monkeypatch.chdir(tmp_path)  # not the checkout: a package:// URI does not depend on the working directory
+    assert Path(resolve_model_path("package://dobc_ros/models/two_link_arm.urdf")).read_text() == URDF.read_text()
+    assert resolve_model_path("models/x.urdf") == "models/x.urdf"
+    _one_line_error(lambda: resolve_model_path("package://other_pkg/urdf/x.urdf"), "only package://dobc_ros/")
+    _one_line_error(lambda: resolve_model_path("package://dobc_ros/models/none.urdf"), "no models/none.urdf")
+
+
 def test_dobc_sim_with_mujoco_is_deterministic_across_processes(tmp_path):
     _pin()
     _mujoco()
@@ -375,7 +383,7 @@ def test_shipped_config_tracks_and_the_observer_sees_the_wrench_pulse(monkeypatc
     tau = J^T f = 2 [cos q1 + cos(q1 + q2), cos(q1 + q2)] N m. With the observer converged,
     D-hat = x'' - F - u_r settles where the model's G = M_nom^-1 maps it: a step of G tau
     (the true plant's M cancels through u = G^-1 u_r). Measured 5 observer time constants
-    (50 ms, K = 100) after the pulse starts and ends: within 2 % and 15 % (the trajectory
+    (50 ms, K = 100) after the pulse starts and ends: within 0.3 % and 10 % (the trajectory
     moves meanwhile); asserted at 25 %.
     """
     _pin()
@@ -403,7 +411,7 @@ def test_cli_reports_a_bad_urdf_in_one_line(tmp_path, capsys, monkeypatch):
     _pin()
     monkeypatch.chdir(ROOT)
     cfg = tmp_path / "bad.yaml"
-    cfg.write_text(CONFIG.read_text().replace("models/two_link_arm.urdf", str(tmp_path / "bad.urdf")))
+    cfg.write_text(CONFIG.read_text().replace("package://dobc_ros/models/two_link_arm.urdf", str(tmp_path / "bad.urdf")))
     (tmp_path / "bad.urdf").write_text("<robot name='x'><link name='a'>")
     assert sim.command(str(cfg), "sampled", 1.0, str(tmp_path / "o.csv")) == 1
     err = [line for line in capsys.readouterr().err.splitlines() if "error" in line.lower()]

@@ -16,7 +16,9 @@ neither Pinocchio nor MuJoCo is imported until a model is built.
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Iterable, Mapping
+from pathlib import Path
 from typing import Any
 
 from .errors import ConfigError
@@ -49,6 +51,34 @@ MUJOCO_PARAMETERS = ("mjcf_file", "joints", "use_mjcf_timestep", "wrench_body", 
                      "wrench_frequency", "wrench_start", "wrench_duration")
 
 
+#: ``package://dobc_ros/<path>``: a file shipped with this package (the models)
+PACKAGE_URI = "package://dobc_ros/"
+
+
+def resolve_model_path(path: str) -> str:
+    """The file a model parameter names.
+
+    A plain path is used as given (absolute, or relative to the working directory).
+    ``package://dobc_ros/<rel>`` is ``<rel>`` in this source checkout if it is there, else
+    ``<sys.prefix>/share/dobc_ros/<rel>`` (where setup.py installs ``models/``).
+    ``package://`` of another package is refused: this core does not read the ament index.
+
+    Raises
+    ------
+    ConfigError
+        Another package's URI, or a ``package://dobc_ros/`` file that is in neither place.
+    """
+    if not path.startswith("package://"):
+        return path
+    if not path.startswith(PACKAGE_URI):
+        raise ConfigError(f"{path}: only package://dobc_ros/ URIs are resolved here; give a file path")
+    rel = path[len(PACKAGE_URI):]
+    for root in (Path(__file__).resolve().parents[2], Path(sys.prefix) / "share" / "dobc_ros"):
+        if (root / rel).is_file():
+            return str(root / rel)
+    raise ConfigError(f"{path}: no {rel} in this checkout or in {Path(sys.prefix) / 'share' / 'dobc_ros'}")
+
+
 def true_plant_name(values: Mapping[str, Any]) -> str:
     """The plant the simulator steps: ``true_plant``, or ``plant`` when it is empty."""
     return str(values.get("true_plant") or values["plant"])
@@ -57,12 +87,12 @@ def true_plant_name(values: Mapping[str, Any]) -> str:
 def robot_parameters(name: str, values: Mapping[str, Any]) -> dict[str, Any]:
     """Constructor keyword arguments of plant ``name`` beyond the :class:`~.plants.Plant` ones ({} for other plants)."""
     if name == UrdfPlant.name:
-        return {"urdf_file": values["urdf_file"], "robot_description": values["robot_description"],
+        return {"urdf_file": resolve_model_path(values["urdf_file"]), "robot_description": values["robot_description"],
                 "joints": list(values.get("joints") or []), "gravity": list(values["gravity"])}
     if name == MujocoPlant.name:
         wrench = Wrench(str(values["wrench_body"]), tuple(float(v) for v in values["wrench"]), str(values["wrench_profile"]),
                         float(values["wrench_frequency"]), float(values["wrench_start"]), float(values["wrench_duration"]))
-        return {"mjcf_file": values["mjcf_file"], "joints": list(values.get("joints") or []), "wrench": wrench,
+        return {"mjcf_file": resolve_model_path(values["mjcf_file"]), "joints": list(values.get("joints") or []), "wrench": wrench,
                 "timestep": 0.0 if values["use_mjcf_timestep"] else float(values["integration_step"])}
     return {}
 
