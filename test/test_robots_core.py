@@ -308,6 +308,21 @@ def test_mujoco_stepper_resets_to_a_state_it_did_not_return(tmp_path):
     assert_allclose(a.advance(0.0, x1, np.ones(2)), fresh.advance(0.0, x1, np.ones(2)), atol=0)
 
 
+def test_mujoco_motor_ranges_must_not_clip_inside_the_saturation_band_and_effort_is_u(tmp_path):
+    _mujoco()
+    from dobc_ros.core.mujoco_plant import MujocoStepper
+
+    wide = _nominal(tmp_path, actuators='<motor joint="shoulder" ctrlrange="-60 60"/><motor joint="elbow" gear="2" ctrlrange="-30 30"/>',
+                    name="wide.xml")
+    stepper = _stepper(_mujoco_plant(wide), np.zeros(4))  # band +-50: gear 2 x 30 = 60 covers it
+    stepper.advance(0.0, np.zeros(4), np.array([1.5, -2.5]))
+    assert_allclose(stepper.effort(), [1.5, -2.5], atol=1e-12)
+    _one_line_error(lambda: stepper.set_limits(np.full(2, -70.0), np.full(2, 70.0)), "'shoulder'", "ctrlrange", "clip")
+    narrow = _nominal(tmp_path, actuators='<motor joint="shoulder"/><motor joint="elbow" forcerange="-5 5"/>', name="narrow.xml")
+    _one_line_error(lambda: MujocoStepper(_mujoco_plant(narrow), np.full(2, -8.0), np.full(2, 8.0), 1e-3, 1e3, np.zeros(4)),
+                    "'elbow'", "forcerange", "[-5, 5]")
+
+
 def test_mujoco_uncertainty_gain_scales_damping_and_friction(tmp_path):
     _mujoco()
     x = np.array([0.2, 0.3, 1.0, -1.0])

@@ -167,6 +167,25 @@ class MujocoRobot:
             scale[i] = model.actuator_gear[a, 0] * model.actuator_gainprm[a, 0]
         return scale
 
+    def check_band(self, lower: Array, upper: Array) -> None:
+        """Refuse a motor ``ctrlrange``/``forcerange`` that would clip inside the saturation band ``[lower, upper]`` (m,).
+
+        MuJoCo clamps silently, so the torque applied would not be the ``u = sat(v)`` the loop reports.
+        """
+        model, mj = self.model, self.mj
+        for a, joint in enumerate(self.joints):
+            limits = []
+            if model.actuator_ctrllimited[a]:
+                limits.append(("ctrlrange", np.sort(model.actuator_ctrlrange[a] * self.ctrl_scale[a])))
+            if model.actuator_forcelimited[a]:
+                limits.append(("forcerange", np.sort(model.actuator_forcerange[a])))
+            for what, (lo, hi) in limits:
+                if lo > lower[a] or hi < upper[a]:
+                    name = mj.mj_id2name(model, mj.mjtObj.mjOBJ_ACTUATOR, a) or f"#{a}"
+                    raise ConfigError(f"actuator {name!r} of joint {joint!r}: its {what} gives [{lo:g}, {hi:g}], inside the "
+                                      f"saturation band [{lower[a]:g}, {upper[a]:g}]; MuJoCo would clip silently "
+                                      "(widen or remove it: the saturation is the simulator's)")
+
     def write_state(self, data: Any, x: Array) -> None:
         """Set the controlled joints of ``data`` to ``x = [q; q']``."""
         m = len(self.joints)
@@ -280,11 +299,17 @@ class MujocoStepper(PlantStepper):
             raise ConfigError(f"the control period {period:g} s must be a whole number (>= 1) of the MuJoCo timestep "
                               f"{h:g} s; got {ratio:.6g}")
         super().__init__(plant, lower, upper, h, int(round(ratio)), bound)
+        plant.robot.check_band(self.lower, self.upper)
         self.mujoco_plant = plant
         self.data = plant.robot.mj.MjData(plant.robot.model)
         plant.robot.write_state(self.data, np.asarray(x0, dtype=float))
         plant.robot.mj.mj_forward(plant.robot.model, self.data)
         self._last = plant.robot.read_state(self.data)
+
+    def set_limits(self, lower: Array, upper: Array) -> None:
+        """Change the saturation band (from the next sample); refused if a motor's range would clip inside it."""
+        self.mujoco_plant.robot.check_band(np.asarray(lower, dtype=float), np.asarray(upper, dtype=float))
+        super().set_limits(lower, upper)
 
     def advance(self, t: float, x: Array, u: Array) -> Array:
         """MuJoCo from ``t`` over one period with ``u`` (m,) held; returns ``x(t + T)``, shape (2 m,)."""
