@@ -42,6 +42,18 @@ def eq52_terms(x, t):
     return F, G, dF, d
 
 
+def pytest_report_header(config):
+    """Which rclpy the run uses (the Kilted or the Jazzy wheels), read from the installed distributions."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    for dist in ("ros-jazzy-rclpy", "ros-rclpy"):
+        try:
+            return f"rclpy: {dist} {version(dist)}"
+        except PackageNotFoundError:
+            continue
+    return "rclpy: not installed"
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)

@@ -6,6 +6,7 @@ multi-process ones use a ROS_DOMAIN_ID in 200-230 (the benchmarks' range).
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -76,3 +77,18 @@ def test_scaling_smoke():
 def test_profile_nodes_smoke():
     out = _run("profile_nodes.py", "--mode", "realtime", "--rate", "100", "--settle", "2", "--seconds", "1", "--domain-id", DOMAIN)
     assert "plant_simulator" in out
+
+
+@pytest.mark.parametrize("storm,flood,ok", [(0.9, 0.95, True), (0.7, 0.95, False), (0.9, 0.79, False)])
+def test_faults_rate_judges_against_80_percent(tmp_path, storm, flood, ok):
+    """bench/faults_rate.py on results like the fault tests write (its runs take minutes: docs/RELIABILITY.md has them):
+    it exits 1 when the storm or any flood left the loop less than 80 % of its rate."""
+    run = tmp_path / "run0" / "test_x0"
+    run.mkdir(parents=True)
+    (run / "bad_summary.json").write_text(json.dumps({"/fi_plant/command": {"beat_ratio": flood}, "/fi_plant/state": {}}))
+    (run / "storm.json").write_text(json.dumps({"sets_per_s": 100.0, "base_hz": 200.0, "storm_hz": 200.0 * storm}))
+    p = subprocess.run([sys.executable, str(BENCH / "faults_rate.py"), "--results", str(tmp_path)], cwd=ROOT,
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == (0 if ok else 1), p.stdout + p.stderr
+    assert f"| storm | {storm:.0%} |" in p.stdout and f"| flood /fi_plant/command | {flood:.0%} |" in p.stdout
+    assert ("below 80%" in p.stderr) != ok

@@ -12,9 +12,10 @@ Stated bounds (asserted, not tuned):
   phase + 1 for delivery) plus the node's own scheduling delay and the message latency, which no watchdog
   can remove on a loaded 2-core machine: measured and reported, and asserted only against SANITY_PERIODS
   (4 x DETECT_PERIODS), minus any stall of every process at once (a SIGKILLed DDS participant can cause one);
-* RATE_TOLERANCE: under a flood or a parameter storm the loop keeps >= 80 % of its rate; on this shared 2-core
-  machine that is reported (XFAIL with the load average) rather than asserted, and what is asserted is a floor:
-  RATE_FLOOR (50 %) under a flood, 60 % under the storm;
+* under a flood or a parameter storm the loop keeps >= 80 % of its rate: a shared 2-core machine cannot promise
+  that, so bench/faults_rate.py asserts it (exit 1 below it; docs/RELIABILITY.md has its runs), and what is
+  asserted here is a floor that must hold on any host: RATE_FLOOR (50 %) under a flood, STORM_FLOOR (60 %) under
+  the storm;
 * a log line per cause at most once a second (RateLimitedLogger), measured from the log's own stamps.
 """
 
@@ -44,8 +45,8 @@ BAD_INPUT_RATE = 50.0  # Hz: the isolated nodes of the bad-input test, so that a
 STALE = 5             # stale_after_periods, the default
 DETECT_PERIODS = STALE + 2
 SANITY_PERIODS = 4 * DETECT_PERIODS
-RATE_TOLERANCE = 0.8
-RATE_FLOOR = 0.5      # under a flood: below this the loop has all but stopped (asserted); between the two: XFAIL
+RATE_FLOOR = 0.5      # under a flood: below this the loop has all but stopped
+STORM_FLOOR = 0.6     # under the parameter storm (the 80 % of the README: bench/faults_rate.py)
 LOG_LINE = re.compile(r"^\[(\w+)\] \[(\d+\.\d+)\] \[([^\]]+)\]: (.*)$")
 
 
@@ -208,9 +209,8 @@ def test_bad_input_on_every_subscribed_topic_is_rejected_counted_and_rate_limite
     assert refs[0][0] - a["sent_at"] <= 3 * T * 1e9, "the reference did not start at once after its clean state"
 
     # the loop kept its rate under every flood that leaves it an input to work with: it must keep working (>= half
-    # its rate, asserted); the stated tolerance (>= 80 %) is reported as XFAIL with the load when missed, at the end
+    # its rate, asserted); the stated 80 % is asserted by bench/faults_rate.py (a shared 2-core host cannot promise it)
     ev = dict((k, v) for k, v in res["events"])
-    slow = []
     heartbeat = {f"{NS['controller']}/reference": f"{NS['controller']}/command",
                  f"{NS['controller']}/disturbance_estimate": f"{NS['controller']}/command",
                  f"{NS['observer']}/virtual_control": f"{NS['observer']}/disturbance_estimate",
@@ -221,18 +221,13 @@ def test_bad_input_on_every_subscribed_topic_is_rejected_counted_and_rate_limite
         expected_n = (t1_ - t0_) * 1e-9 * BAD_INPUT_RATE
         res["targets"][flooded]["beat_ratio"] = n / expected_n
         assert n >= RATE_FLOOR * expected_n - 1, f"flood on {flooded}: {n} of {expected_n:.1f} outputs on {beat}"
-        if n < RATE_TOLERANCE * expected_n - 1:
-            slow.append(f"{flooded}: {n / expected_n:.0%}")
 
     # at most one log line per second per cause
     for role, text in logs.items():
         lines = assert_rate_limited(text, role)
         assert lines, f"{role} logged no refusal"
     (tmp_path / "bad_summary.json").write_text(json.dumps(res["targets"], indent=1))
-    print(json.dumps(res["targets"], indent=1))
-    if slow:
-        pytest.xfail(f"under a flood the loop kept less than 80 % of its rate ({', '.join(slow)}) at load average "
-                     f"{os.getloadavg()[0]:.1f}: above the 50 % floor")
+    print(json.dumps(res["targets"], indent=1), f"load average {os.getloadavg()[0]:.1f}")
 
 
 # ====================================================================== node faults
@@ -476,21 +471,20 @@ def test_launcher_exposure_flags(tmp_path, monkeypatch):
         main(["--config", cfg, "--domain-id", "x"])
 
 
+@pytest.mark.timeout(120)
 def test_launcher_composed_starts_one_process_of_the_four_nodes(tmp_path):
-    from dobc_ros.launcher import COMPOSED, Launch
-
-    cfg = str(rt_config(tmp_path))
-    split, one = Launch(cfg, "realtime", 1.0), Launch(cfg, "realtime", 1.0, composed=True)
-    assert split.plant == "plant_simulator" and one.plant == COMPOSED
-    one._write_overrides()
-    try:
-        cmd = one._cmd(COMPOSED)
-        assert cmd[1:3] == ["-m", "dobc_ros.nodes.composed"] and "__ns:=/dobc" in cmd
-        # the launcher's values stay keyed per node, so one process of four still gets them per node
+    """dobc-launch --composed: one child, the composed module in /dobc, whose params file still holds the launcher's
+    values per node (read from the running child's command line, not from the launcher's internals)."""
+    with Processes(logdir=tmp_path) as procs:
+        p = launch(procs, tmp_path, "launch", "--duration", "60", "--composed")
+        assert wait_for(lambda: any("dobc_ros.nodes.composed" in cmdline(c) for c in children(p.pid)), 60), procs.log("launch")
+        kids = children(p.pid)
+        cmd = Path(f"/proc/{kids[0]}/cmdline").read_bytes().decode().split("\0")[:-1]
+        assert len(kids) == 1 and cmd[1:3] == ["-m", "dobc_ros.nodes.composed"] and "__ns:=/dobc" in cmd, (kids, cmd)
         doc = yaml.safe_load(Path(cmd[-1]).read_text())
-        assert set(doc) == {f"/dobc/{n}" for n in ROLES.values()} and doc["/dobc/plant_simulator"]["ros__parameters"]["stop_time"] == 1.0
-    finally:
-        one.stop()
+        assert set(doc) == {f"/dobc/{n}" for n in ROLES.values()} and doc["/dobc/plant_simulator"]["ros__parameters"]["stop_time"] == 60.0
+        procs.stop("launch")
+        assert wait_for(lambda: not alive(kids[0]), 20), "the composed process outlived the launcher"
 
 
 # ====================================================================== parameters
@@ -569,10 +563,8 @@ def test_parameter_abuse_is_answered_with_reasons_and_a_storm_keeps_the_loop(tmp
     # the storm's own cost in the controller is ~0.1 ms a set (live cross_check of the touched conditions only, the
     # applied-change log held to 1 line/s); what remains is the two client processes competing for the 2 cores.
     # Measured 87 % at load ~3; the old defect (full cross_check + a 0.9 ms log line per set) gave 37-61 %.
-    assert storm >= 0.6 * base, f"a {rate:.0f} sets/s storm slowed the controller to {storm / base:.0%} of its rate"
-    if storm < RATE_TOLERANCE * base:
-        pytest.xfail(f"a {rate:.0f} sets/s storm slowed the controller to {storm / base:.0%} of its rate ({storm:.0f} of "
-                     f"{base:.0f} Hz) at load average {os.getloadavg()[0]:.1f}: above the 60 % floor, below the 80 % tolerance")
+    # the stated 80 % is asserted by bench/faults_rate.py; here the floor that must hold on any host
+    assert storm >= STORM_FLOOR * base, f"a {rate:.0f} sets/s storm slowed the controller to {storm / base:.0%} of its rate"
 
 
 # ====================================================================== data: the recorder under signals
@@ -644,18 +636,14 @@ def test_recorder_sigkilled_keeps_everything_flushed_and_bag_info_reports_it(tmp
 @pytest.mark.soak
 @pytest.mark.timeout(150)
 def test_soak_60_seconds(tmp_path):
-    sys.path.insert(0, str(ROOT / "bench"))
-    import soak
-
-    report = soak.run(60.0, tmp_path, domain_id=fresh_domain_id())
-    (tmp_path / "soak.json").write_text(json.dumps(report, indent=1))
-    print(json.dumps(report["summary"], indent=1))
-    problems = soak.check(report)
-    # memory, deaths, ticks and input ages are asserted. A 60 s window cannot tell a trend in deadline misses from
-    # the shared host's noise (measured: per-second miss rates of 0.34 in the first quarter and 0.005 in the last
-    # in one run, the reverse in two CI runs), so here a rise is reported as XFAIL; the >= 10 min run of
-    # bench/soak.py asserts it (docs/RELIABILITY.md)
-    trend = [x for x in problems if "deadline misses per tick" in x]
-    assert not [x for x in problems if x not in trend], problems
-    if trend:
-        pytest.xfail(f"deadline misses rose within 60 s at load average {os.getloadavg()[0]:.1f}: {trend}")
+    """bench/soak.py for 60 s with --floors-only: memory, deaths, ticks and input ages must hold (exit 0). The trend in
+    deadline misses is not judged here: 60 s on a shared host cannot separate it from the host's noise (measured:
+    per-second miss rates of 0.34 in the first quarter and 0.005 in the last in one run, the reverse in two CI runs);
+    the >= 10 min run of bench/soak.py asserts it (docs/RELIABILITY.md)."""
+    out = tmp_path / "soak.json"
+    p = subprocess.run([sys.executable, str(ROOT / "bench" / "soak.py"), "--duration", "60", "--floors-only", "--out", str(out),
+                        "--domain-id", str(fresh_domain_id())], capture_output=True, text=True, timeout=140, cwd=ROOT)
+    print(p.stdout[-4000:], p.stderr[-2000:])
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    report = json.loads(out.read_text())
+    assert set(report["summary"]["nodes"]) == set(ROLES.values()) and report["summary"]["died"] == {}

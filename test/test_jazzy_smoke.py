@@ -1,32 +1,14 @@
-"""Smoke test that CI also runs on the Jazzy (LTS) wheels: the four nodes in lockstep reproduce dobc-sim."""
+"""Smoke test that CI also runs on the Jazzy (LTS) wheels: the four nodes in lockstep reproduce dobc-sim.
 
-import sys
+The rclpy distribution and version in use are printed in pytest's header (test/conftest.py).
+"""
 
 import numpy as np
-import rclpy
 from numpy.testing import assert_allclose
 from test_nodes_live import PAPER, run_lockstep
 
 from dobc_ros.core.config import load_params_file, validate
 from dobc_ros.core.simulate import simulate
-
-
-def test_rclpy_version_is_reported(capsys):
-    from importlib.metadata import version
-
-    dist = "ros-jazzy-rclpy" if "jazzy" in rclpy.__file__ or _has("ros-jazzy-rclpy") else "ros-rclpy"
-    print(f"rclpy from {dist} {version(dist)} on Python {sys.version.split()[0]}")
-    assert version(dist)
-
-
-def _has(dist: str) -> bool:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        version(dist)
-        return True
-    except PackageNotFoundError:
-        return False
 
 
 def test_lockstep_smoke(tmp_path):
