@@ -4,6 +4,7 @@ Oracles are independent of the code under test: the library's closed-form two-li
 (Slotine & Li), a textbook cart-pole M(q), h(q, q'), and MuJoCo's own forward dynamics.
 """
 
+import os
 import subprocess
 import sys
 import textwrap
@@ -377,6 +378,22 @@ def test_package_uris_resolve_to_the_shipped_models(tmp_path, monkeypatch):
     assert resolve_model_path("models/x.urdf") == "models/x.urdf"
     _one_line_error(lambda: resolve_model_path("package://other_pkg/urdf/x.urdf"), "only package://dobc_ros/")
     _one_line_error(lambda: resolve_model_path("package://dobc_ros/models/none.urdf"), "no models/none.urdf")
+
+
+def test_package_uris_resolve_in_an_install_prefix(tmp_path):
+    """The layout of pip and colcon installs: <prefix>/lib/pythonX.Y/site-packages/dobc_ros, <prefix>/share/dobc_ros/models."""
+    import shutil
+
+    site = tmp_path / "prefix" / "lib" / "python3.x" / "site-packages"
+    shutil.copytree(ROOT / "dobc_ros", site / "dobc_ros", ignore=shutil.ignore_patterns("__pycache__"))
+    share = tmp_path / "prefix" / "share" / "dobc_ros" / "models"
+    share.mkdir(parents=True)
+    shutil.copy(URDF, share)
+    code = "from dobc_ros.core.robots import resolve_model_path as r; print(r('package://dobc_ros/models/two_link_arm.urdf'))"
+    env = {k: v for k, v in os.environ.items() if k != "AMENT_PREFIX_PATH"}
+    out = subprocess.run([sys.executable, "-c", code], env={**env, "PYTHONPATH": str(site)}, cwd=tmp_path,
+                         capture_output=True, text=True, timeout=60, check=True).stdout.strip()
+    assert out == str(share / "two_link_arm.urdf")
 
 
 def test_dobc_sim_with_mujoco_is_deterministic_across_processes(tmp_path):

@@ -16,6 +16,7 @@ neither Pinocchio nor MuJoCo is imported until a model is built.
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -59,8 +60,10 @@ def resolve_model_path(path: str) -> str:
     """The file a model parameter names.
 
     A plain path is used as given (absolute, or relative to the working directory).
-    ``package://dobc_ros/<rel>`` is ``<rel>`` in this source checkout if it is there, else
-    ``<sys.prefix>/share/dobc_ros/<rel>`` (where setup.py installs ``models/``).
+    ``package://dobc_ros/<rel>`` is the first existing of: ``<rel>`` in this source checkout,
+    ``<prefix>/share/dobc_ros/<rel>`` for the prefix this package is installed in (pip: the
+    environment; colcon: ``install/dobc_ros``; setup.py installs ``models/`` there), for
+    ``sys.prefix`` and for each entry of ``AMENT_PREFIX_PATH`` (a sourced ROS 2 workspace).
     ``package://`` of another package is refused: this core does not read the ament index.
 
     Raises
@@ -73,10 +76,14 @@ def resolve_model_path(path: str) -> str:
     if not path.startswith(PACKAGE_URI):
         raise ConfigError(f"{path}: only package://dobc_ros/ URIs are resolved here; give a file path")
     rel = path[len(PACKAGE_URI):]
-    for root in (Path(__file__).resolve().parents[2], Path(sys.prefix) / "share" / "dobc_ros"):
+    here = Path(__file__).resolve().parents  # <prefix>/lib/pythonX.Y/site-packages/dobc_ros/core/robots.py
+    prefixes = [here[5]] if len(here) > 5 else []
+    prefixes += [Path(sys.prefix)] + [Path(p) for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    for root in [here[2]] + [p / "share" / "dobc_ros" for p in prefixes]:
         if (root / rel).is_file():
             return str(root / rel)
-    raise ConfigError(f"{path}: no {rel} in this checkout or in {Path(sys.prefix) / 'share' / 'dobc_ros'}")
+    raise ConfigError(f"{path}: no {rel} in this checkout, in <prefix>/share/dobc_ros of the install prefix, "
+                      f"sys.prefix or AMENT_PREFIX_PATH")
 
 
 def true_plant_name(values: Mapping[str, Any]) -> str:
