@@ -22,6 +22,7 @@ from dobc_ros.core.build import build_observer, observer_gain
 from dobc_ros.core.config import OBSERVER
 from dobc_ros.core.labels import state_labels, vector_labels
 from dobc_ros.nodes.common import DobcNode, run_nodes
+from dobc_ros.ros.parameters import show
 from dobc_ros.ros.topics import LOOP_QOS, TOPIC_COMMAND, TOPIC_DISTURBANCE, TOPIC_STATE, TOPIC_VIRTUAL
 from dobc_ros.sync import Input, Joined, Outcome
 
@@ -78,7 +79,7 @@ class DisturbanceObserverNode(DobcNode):
             # the first sample sets zhat(0) = Dhat(0) - K x_n(0) from the measured state: initial_state is the plant's
             self.obs.hold(x, np.asarray(self.values["initial_disturbance_estimate"], dtype=float))
             self.get_logger().info(f"estimate initialised at stamp {s} ns from initial_disturbance_estimate: "
-                                   f"Dhat = {self.obs.estimate(x).tolist()}")
+                                   f"Dhat = {show(self.obs.estimate(x).tolist())}")
         elif drive is None:
             self.held = self.obs.estimate(self.prev[1]) if self.held is None else self.held
             self.obs.hold(x, self.held)
