@@ -7,10 +7,13 @@ a sample the reliable protocol repaired, which arrives after later samples but
 is delivered before them, keeps its place). The subscription QoS is reliable (best
 effort if a publisher is), transient-local only if every publisher is, and
 keep-last :data:`RECORD_DEPTH`, so a Python recorder that falls behind a fast
-lockstep loop buffers instead of dropping. On SIGINT/SIGTERM the recorder
-stops subscribing to new topics, takes every message already received
-(drains the executor until it is idle), then closes the bag, so the bag has
-its ``metadata.yaml`` and its MCAP summary.
+lockstep loop buffers instead of dropping. On the first SIGINT/SIGTERM (or at
+``--duration``) the recorder stops: it takes every message the middleware had
+received by then straight from the subscriptions' queues, without the executor,
+for at most :data:`STOP_LIMIT` seconds (1 s) and writes them (a message received
+after the signal is not written), destroys its subscriptions, then closes the
+bag, so the bag has its ``metadata.yaml`` and its MCAP summary. A second signal
+ends the taking at once; the bag is closed all the same.
 
 Every :data:`FLUSH_PERIOD` seconds (1 s) the recorder closes the current MCAP
 chunk and flushes and fsyncs the file (rosbags alone closes a chunk only at
@@ -29,11 +32,14 @@ from __future__ import annotations
 import datetime
 import os
 import re
+import signal
 import struct
 import sys
+import threading
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from pathlib import Path
+from types import FrameType
 from typing import Any, TextIO
 
 import numpy as np
@@ -50,10 +56,8 @@ Array = NDArray[np.float64]
 
 #: keep-last depth of the recorder's subscriptions
 RECORD_DEPTH = 1000
-#: a drain ends after this long without a new message (s) ...
-DRAIN_QUIET = 0.3
-#: ... or after this long in all (s)
-DRAIN_LIMIT = 30.0
+#: after the stop signal, the recorder takes what had been received for at most this long (s)
+STOP_LIMIT = 1.0
 #: how often ``-a`` looks for new topics (s)
 DISCOVERY_PERIOD = 0.5
 #: how often the recorder closes the current MCAP chunk and flushes the file to disk (s)
@@ -123,7 +127,11 @@ class BagRecorder:
         self.skipped: set[str] = set()
         self.total = 0
         self._connections: dict[str, Any] = {}
+        self._subscriptions: dict[str, Any] = {}
         self._last_stamp: dict[str, int] = {}
+        #: the stop time (epoch ns): a message received later is not written but counted in :attr:`late`
+        self.cutoff: int | None = None
+        self.late = 0
         self.flushes = 0
         self._next_flush = time.monotonic() + FLUSH_PERIOD
         try:
@@ -158,15 +166,19 @@ class BagRecorder:
                                           offered_qos_profiles=offered)
         self._connections[topic] = conn
         self.counts[topic] = 0
-        node.create_subscription(import_message_class(type_name), topic,
-                                 lambda data, info, c=conn: self._write(c, data, info),
-                                 subscription_qos(node, topic, RECORD_DEPTH), raw=True)
+        self._subscriptions[topic] = node.create_subscription(
+            import_message_class(type_name), topic, lambda data, info, c=conn: self._write(c, data, info),
+            subscription_qos(node, topic, RECORD_DEPTH), raw=True)
         return True
 
     def _write(self, conn: Any, data: bytes, info: Mapping[str, Any]) -> None:
+        received = int(info.get("received_timestamp") or 0)
+        if self.cutoff is not None and received > self.cutoff:
+            self.late += 1
+            return
         # a sample repaired by the reliable protocol arrives after later ones but is delivered first: keep the
         # per-topic order of the bag the delivery (= publication) order
-        stamp = max(int(info.get("received_timestamp") or 0) or time.time_ns(), self._last_stamp.get(conn.topic, -1) + 1)
+        stamp = max(received or time.time_ns(), self._last_stamp.get(conn.topic, -1) + 1)
         self._last_stamp[conn.topic] = stamp
         self.writer.write(conn, stamp, data)
         self.counts[conn.topic] += 1
@@ -186,18 +198,49 @@ class BagRecorder:
                 new.append(topic)
         return new
 
-    def drain(self, quiet: float = DRAIN_QUIET, limit: float = DRAIN_LIMIT) -> None:
-        """Take every message already received: spin until none has come for ``quiet`` s (at most ``limit`` s)."""
-        start = last = time.monotonic()
-        seen = self.total
-        while time.monotonic() - last < quiet and time.monotonic() - start < limit:
-            self.session.spin_once(0.02)
-            if self.total != seen:
-                seen, last = self.total, time.monotonic()
+    def drain(self, limit: float = STOP_LIMIT, abandon: Callable[[], bool] = lambda: False) -> bool:
+        """Write the messages received up to :attr:`cutoff` (now, if not set) that are still queued; then unsubscribe.
+
+        Takes from each subscription's queue directly (not through the
+        executor, which would keep delivering new messages) until every queue
+        is empty or has handed out a message received after the cutoff (that
+        one and later ones are counted in :attr:`late`, not written); at most
+        ``limit`` s, or until ``abandon()`` holds. Returns whether every queue
+        was emptied up to the cutoff.
+        """
+        from rclpy.exceptions import InvalidHandle
+
+        end = time.monotonic() + limit
+        if self.cutoff is None:
+            self.cutoff = time.time_ns()
+        cutoff = self.cutoff
+        pending = dict(self._subscriptions)
+        while pending and time.monotonic() < end and not abandon():
+            for topic, sub in list(pending.items()):
+                try:
+                    with sub.handle:
+                        taken = sub.handle.take_message(sub.msg_type, True)
+                except InvalidHandle:
+                    taken = None
+                if taken is None:
+                    del pending[topic]
+                elif int(taken[1].get("received_timestamp") or 0) > cutoff:
+                    self.late += 1
+                    del pending[topic]
+                else:
+                    self._write(self._connections[topic], *taken)
+        self.unsubscribe()
+        return not pending
+
+    def unsubscribe(self) -> None:
+        """Destroy every subscription: nothing more is received."""
+        for sub in self._subscriptions.values():
+            self.session.node.destroy_subscription(sub)
+        self._subscriptions.clear()
 
     def flush(self) -> None:
         """Close the current MCAP chunk (if it holds messages) and flush and fsync the file."""
-        storage = self.writer.storage
+        storage: Any = self.writer.storage  # rosbags' McapWriter (checked in __init__)
         if storage.chunk.msgs:
             storage.close_chunk()
         storage.bio.flush()
@@ -221,12 +264,53 @@ class BagRecorder:
         self.writer.abort()
 
 
+class StopSignals:
+    """SIGINT/SIGTERM during a recording (a context manager; main thread only, elsewhere it does nothing).
+
+    The first signal stops the recording: it sets ``session.stopped`` and the
+    recorder's :attr:`~BagRecorder.cutoff` to the signal's time. A second one
+    (:attr:`abandoned`) ends the taking of what had been received at once.
+    """
+
+    def __init__(self, session: RosSession) -> None:
+        self.session = session
+        self.recorder: BagRecorder | None = None
+        self.count = 0
+        self.time_ns: int | None = None
+        self._previous: dict[int, Any] = {}
+
+    def __enter__(self) -> StopSignals:
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._previous[sig] = signal.signal(sig, self._on_signal)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+        self._previous.clear()
+
+    def _on_signal(self, signum: int, frame: FrameType | None) -> None:
+        self.count += 1
+        if self.count == 1:
+            self.time_ns = time.time_ns()
+            if self.recorder is not None:
+                self.recorder.cutoff = self.time_ns
+        self.session.stopped = True
+
+    @property
+    def abandoned(self) -> bool:
+        """A second signal came."""
+        return self.count >= 2
+
+
 def record(session: RosSession, output: str | Path, topics: list[str] | None = None, *, duration: float | None = None,
            timeout: float = DEFAULT_TIMEOUT, out: TextIO | None = None) -> dict[str, int]:
     """Record ``topics`` (every topic, also ones appearing later, if None) until interrupted or ``duration`` s.
 
     Prints ``recording: N topics`` once subscribed (and again when ``-a``
-    finds more), then the per-topic counts written.
+    finds more), then the per-topic counts written. How it stops (first
+    signal, second signal): :class:`StopSignals`, :meth:`BagRecorder.drain`.
 
     Raises
     ------
@@ -237,7 +321,12 @@ def record(session: RosSession, output: str | Path, topics: list[str] | None = N
     """
     check_positive(duration, "duration")
     require_rosbags()
-    out = out or sys.stdout
+    with StopSignals(session) as signals:
+        return _record(session, output, topics, duration, timeout, out or sys.stdout, signals)
+
+
+def _record(session: RosSession, output: str | Path, topics: list[str] | None, duration: float | None, timeout: float,
+            out: TextIO, signals: StopSignals) -> dict[str, int]:
     wanted = None if topics is None else sorted({absolute_name(t) for t in topics})
     if wanted is not None:
         found: set[str] = set()
@@ -250,7 +339,7 @@ def record(session: RosSession, output: str | Path, topics: list[str] | None = N
             if session.stopped:
                 raise ToolError("interrupted before recording started")
             raise NotFoundError(f"topic(s) not found (waited {timeout:g} s): {', '.join(t for t in wanted if t not in found)}")
-    recorder = BagRecorder(session, output)
+    recorder = signals.recorder = BagRecorder(session, output)
     try:
         recorder.subscribe_present(wanted)
         print(f"recording: {len(recorder.topics)} topics", file=out, flush=True)
@@ -263,14 +352,20 @@ def record(session: RosSession, output: str | Path, topics: list[str] | None = N
                 new = recorder.subscribe_present()
                 if new:
                     print(f"recording: {len(recorder.topics)} topics (new: {', '.join(new)})", file=out, flush=True)
-        recorder.drain()
+        taken_all = recorder.drain(abandon=lambda: signals.abandoned)
         counts = recorder.close()
     except BaseException:
         recorder.abort()
         raise
+    if not taken_all:
+        why = "at the second signal" if signals.abandoned else f"after {STOP_LIMIT:g} s"
+        print(f"msg-tools: warning: stopped taking messages {why}: some received before the stop were not written",
+              file=sys.stderr)
     print(f"wrote {output}: {sum(counts.values())} messages on {len(counts)} topics", file=out)
     for topic in sorted(counts):
         print(f"  {topic}: {counts[topic]}", file=out)
+    if recorder.late:
+        print(f"not written: {recorder.late} message(s) received after the stop", file=out)
     out.flush()
     return counts
 
