@@ -190,7 +190,10 @@ def test_urdf_bad_input_gives_one_line_config_errors():
     values = {**validate({"plant": "urdf", "urdf_file": str(URDF)})[0], "joints": ["shoulder"]}
     _one_line_error(lambda: robot_cross_check(values, values), "m = 2")
     _one_line_error(lambda: validate({"plant": "mujoco"}), "true plant only")
-    _one_line_error(lambda: validate({"plant": "urdf", "urdf_file": "a", "robot_description": "<robot/>"}), "exactly one")
+    from dobc_ros.core.build import build_model
+
+    both = validate({"plant": "urdf", "urdf_file": "a", "robot_description": "<robot/>"})[0]
+    _one_line_error(lambda: build_model(both), "exactly one")
 
 
 def test_string_array_parameters_are_coerced_and_checked():
@@ -457,3 +460,25 @@ def test_bench_mujoco_step_smoke():
     out = subprocess.run([sys.executable, str(ROOT / "bench" / "mujoco_step.py"), "--duration", "0.05", "--repeats", "1"],
                          cwd=ROOT, capture_output=True, text=True, timeout=300, check=True).stdout
     assert "| urdf + mujoco | plant |" in out and "mujoco.mj_step" in out
+
+
+@pytest.mark.timeout(240)
+def test_four_node_lockstep_with_mujoco_equals_dobc_sim(tmp_path):
+    """The node suite of today (the /dobc/state layout) already steps MuJoCo per sample: lockstep = dobc-sim.
+
+    Measured: every column equal (t to 2.2e-16, the stamp's ns rounding); asserted at 1e-9 as for the other configs.
+    """
+    _pin()
+    _mujoco()
+    pytest.importorskip("rclpy")
+    from ros_helpers import fresh_domain_id
+
+    out = tmp_path / "lockstep.csv"
+    p = subprocess.run([sys.executable, "-m", "dobc_ros.launcher", "--config", str(CONFIG), "--duration", "1", "--csv", str(out), "--quiet",
+                        "--domain-id", str(fresh_domain_id()), "--log-dir", str(tmp_path / "logs")],
+                       cwd=tmp_path, capture_output=True, text=True, timeout=200)
+    assert p.returncode == 0, p.stderr + p.stdout
+    cols, data = read_csv(out)
+    res = simulate(_values(), "sampled", 1.0)
+    assert cols == res.columns and data.shape == res.data.shape == (1001, 18)
+    assert_allclose(data, res.data, rtol=0, atol=1e-9)

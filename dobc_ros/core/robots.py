@@ -107,11 +107,15 @@ def robot_parameters(name: str, values: Mapping[str, Any]) -> dict[str, Any]:
 def robot_cross_check(values: Mapping[str, Any], names: Iterable[str]) -> list[str]:
     """Conditions linking the robot parameters, for those of ``names`` present (as :func:`.config.cross_check`).
 
+    The model files themselves (a URDF source missing or doubled, a file that does not
+    parse, joints, actuators) are checked where the plant is built, by the node that builds
+    it: the plant simulator with ``true_plant: mujoco`` needs no URDF.
+
     Raises
     ------
     ConfigError
         ``plant: mujoco``; a robot plant with ``n != 2`` or ``len(joints) != m``;
-        a URDF source missing or doubled; ``wrench`` not of length 6; a wrench without a body.
+        ``wrench`` not of length 6; a wrench without a body.
     """
     names = set(names)
     n, m = int(values["n"]), int(values["m"])
@@ -126,9 +130,6 @@ def robot_cross_check(values: Mapping[str, Any], names: Iterable[str]) -> list[s
             raise ConfigError(f"plant {r!r} is a second-order (n = 2) mechanical plant; the parameters say n={n}")
         if values.get("joints") and len(values["joints"]) != m:
             raise ConfigError(f"joints must list m = {m} joint names for plant {r!r}, got {len(values['joints'])}")
-    if UrdfPlant.name in robots and {"urdf_file", "robot_description"} & names:
-        if bool(values["urdf_file"]) == bool(values["robot_description"]):
-            raise ConfigError("plant 'urdf' needs exactly one of urdf_file (a path) and robot_description (the URDF XML)")
     if "gravity" in names and len(values["gravity"]) != 3:
         raise ConfigError(f"gravity must have 3 entries [m/s^2], got {len(values['gravity'])}")
     if "wrench" in names:
