@@ -284,18 +284,20 @@ def test_mujoco_rigid_body_terms_equal_the_library_arm(tmp_path):
         assert_allclose(p.dynamics(0.0, x, u), lib.dynamics(0.0, x, u), atol=1e-9)
 
 
-def test_mujoco_wrench_torque_on_link2_acts_on_both_joints(tmp_path):
-    """A torque tau_z on link 2 is the generalised force J^T w = [tau_z, tau_z] (both hinges about z)."""
+@pytest.mark.parametrize("body, torque", [("link2", [1.5, 1.5]), ("link1", [1.5, 0.0])])
+def test_mujoco_wrench_torque_is_the_joint_torque_J_transpose_w(tmp_path, body, torque):
+    """A torque tau_z on link 2 is the generalised force J^T w = [tau_z, tau_z] (both hinges about z); on link 1,
+    [tau_z, 0]: a torque pulse at the shoulder joint is ``wrench_body: link1``."""
     _mujoco()
     path = _nominal(tmp_path)
     x0 = np.array([0.1, 0.4, 0.0, 0.0])
-    pushed = _stepper(_mujoco_plant(path, wrench=Wrench("link2", (0, 0, 0, 0, 0, 1.5), "pulse", start=0.1, duration=0.2)), x0)
+    pushed = _stepper(_mujoco_plant(path, wrench=Wrench(body, (0, 0, 0, 0, 0, 1.5), "pulse", start=0.1, duration=0.2)), x0)
     driven = _stepper(_mujoco_plant(path), x0)
     xa, xb = x0.copy(), x0.copy()
     for k in range(500):
         t = k * 1e-3
         xa = pushed.advance(t, xa, np.zeros(2))
-        xb = driven.advance(t, xb, np.full(2, 1.5) if 0.1 <= t < 0.1 + 0.2 else np.zeros(2))  # the pulse's own boundary
+        xb = driven.advance(t, xb, np.array(torque) if 0.1 <= t < 0.1 + 0.2 else np.zeros(2))  # the pulse's own boundary
         assert_allclose(xa, xb, atol=1e-12)
     assert abs(xa[0] - x0[0]) > 1e-3
     assert Wrench(profile="sinusoid", frequency=2.0, start=1.0).level(1.0 + np.pi / 4) == pytest.approx(1.0)
