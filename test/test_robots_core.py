@@ -484,3 +484,23 @@ def test_four_node_lockstep_with_mujoco_equals_dobc_sim(tmp_path):
     res = simulate(_values(), "sampled", 1.0)
     assert cols == res.columns and data.shape == res.data.shape == (1001, 18)
     assert_allclose(data, res.data, rtol=0, atol=1e-9)
+
+
+def test_mujoco_timestep_from_the_mjcf_or_overridden(tmp_path):
+    _mujoco()
+    from dobc_ros.core.mujoco_plant import MujocoStepper
+
+    half = tmp_path / "half.xml"
+    half.write_text(NOMINAL_MJCF.format(integrator="RK4", actuators=MOTORS).replace('timestep="0.001"', 'timestep="0.0005"'))
+    own = _stepper(_mujoco_plant(half), np.zeros(4))  # timestep=0: the MJCF's
+    assert (own.step, own.substeps) == (0.0005, 2)
+    over = _stepper(_mujoco_plant(half, timestep=0.00025), np.zeros(4))
+    assert (over.step, over.substeps) == (0.00025, 4)
+    odd = _mujoco_plant(half, timestep=0.0003)
+    _one_line_error(lambda: MujocoStepper(odd, np.full(2, -1.0), np.ones(2), 1e-3, 1e3, np.zeros(4)), "whole number")
+    # through the parameters: use_mjcf_timestep picks the file's step, otherwise integration_step
+    from dobc_ros.core.robots import robot_parameters
+
+    values = _values(mjcf_file=str(half), use_mjcf_timestep=True)
+    assert robot_parameters("mujoco", values)["timestep"] == 0.0
+    assert robot_parameters("mujoco", _values(mjcf_file=str(half)))["timestep"] == 0.001
