@@ -66,7 +66,7 @@ class Outcome(Enum):
     TRIGGER_STALE = "trigger stale"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Now:
     """The clocks' readings at one moment: steady [s], ROS time [ns] (sim or system), wall (epoch) [s]."""
 
@@ -75,7 +75,7 @@ class Now:
     wall: float = 0.0
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Sample:
     """One received sample: its stamp [ns], its values (shape (k,) or (n+1, m)), when it arrived (steady [s])."""
 
@@ -102,7 +102,7 @@ class Input:
     age_name: str | None = None
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class Joined:
     """The samples to compute sample ``stamp_ns`` from: ``inputs[topic]`` is None when missing or dropped as stale;
     ``stale`` names the inputs that are stale or missing (real time); ``first``: no sample was answered before."""
@@ -498,6 +498,15 @@ class PlantRealtime:
             self.early_ticks += 1
             return 0
         return min(due - k, MAX_CATCH_UP)
+
+    def diagnostics(self) -> dict[str, str]:
+        """The early ticks held and the sense-to-actuate latency (state sent -> command received) p50/p99/max [ms]."""
+        out = {"early_ticks": str(self.early_ticks)} if self.early_ticks else {}
+        if self.latency:
+            lat = np.asarray(self.latency)
+            out.update(latency_p50_ms=f"{1e3 * np.percentile(lat, 50):.3f}",
+                       latency_p99_ms=f"{1e3 * np.percentile(lat, 99):.3f}", latency_max_ms=f"{1e3 * lat.max():.3f}")
+        return out
 
     def input_for(self, now: Now) -> Sample | None:
         """The command to apply at this tick (ticks the timing, records its age), None when missing or stale."""

@@ -393,7 +393,7 @@ def test_plant_realtime_takes_commands_that_answer_a_sent_state_and_zeroes_a_sta
     plant.sending(T_NS, 1.0)
     assert not plant.offer(Sample(T_NS + 1, np.ones(1), 1.002), Now(1.002, T_NS))
     assert plant.offer(Sample(T_NS, np.ones(1), 1.002), Now(1.002, T_NS))
-    assert plant.latency[-1] == pytest.approx(0.002)
+    assert plant.latency[-1] == pytest.approx(0.002) and plant.diagnostics()["latency_p50_ms"] == "2.000"
     assert [why.split(":")[0] for _, why in counts.rejected] == ["stamp matches no recent state sample"]
     cmd = plant.input_for(Now(1.002 + 4.9 * T))
     assert cmd is not None and cmd.stamp_ns == T_NS
@@ -403,7 +403,9 @@ def test_plant_realtime_takes_commands_that_answer_a_sent_state_and_zeroes_a_sta
 
 def test_plant_realtime_never_stamps_ahead_of_the_wall_clock():
     plant = PlantRealtime(Counts(), T_NS, LoopTiming(T))
+    assert plant.diagnostics() == {}  # no early tick yet: no key (as before)
     assert plant.periods_due(3.5 * T, 3) == 0 and plant.early_ticks == 1  # sample 4 is not due yet
+    assert plant.diagnostics() == {"early_ticks": "1"}
     assert plant.periods_due(4.0 * T + 1e-9, 3) == 1
     assert plant.periods_due(7.2 * T, 3) == 4  # a late tick advances every period that has passed
     assert plant.periods_due(1e6 * T, 0) == MAX_CATCH_UP

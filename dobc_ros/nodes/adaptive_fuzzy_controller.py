@@ -64,12 +64,9 @@ class AdaptiveFuzzyControllerNode(DobcNode):
             self.create_timer(self.T, self.on_tick, clock=self.steady)
 
     def on_input(self, topic: str, msg: JointState) -> None:
-        sample = self.receive(topic, msg, self.labels[topic])
-        if sample is None:
-            return
-        if topic == TOPIC_REFERENCE:
-            sample = type(sample)(sample.stamp_ns, sample.values.reshape(self.n + 1, self.m), sample.received)
-        self.act(self.sync.offer(topic, sample, self.now()))
+        sample = self.receive(topic, msg, self.labels[topic], (self.n + 1, self.m) if topic == TOPIC_REFERENCE else None)
+        if sample is not None:
+            self.act(self.sync.offer(topic, sample, self.now()))
 
     def on_tick(self) -> None:
         """The steady-clock timer (real time): the loop itself (``timer``) or its watchdog (``sample``)."""

@@ -54,14 +54,16 @@ class DobcNode(Node):
         """The clocks, read once."""
         return Now(time.monotonic(), self.get_clock().now().nanoseconds, time.time())
 
-    def receive(self, topic: str, msg: JointState, labels: Sequence[str]) -> Sample | None:
-        """Check and convert a message (a refused one is counted and None returned)."""
+    def receive(self, topic: str, msg: JointState, labels: Sequence[str], shape: tuple[int, ...] | None = None
+                ) -> Sample | None:
+        """Check and convert a message, its values reshaped to ``shape`` if given (a refused one is counted and
+        None returned)."""
         try:
             stamp, values = from_msg(msg, labels)
         except MessageError as exc:
             self.diag.reject(topic, str(exc))
             return None
-        return Sample(stamp, values, time.monotonic())
+        return Sample(stamp, values if shape is None else values.reshape(shape), time.monotonic())
 
     @staticmethod
     def message(values: np.ndarray, labels: Sequence[str], stamp_ns: int) -> JointState:

@@ -33,7 +33,7 @@ from dobc_ros.core.step import build_plant_stepper
 from dobc_ros.exit_codes import ExitCode
 from dobc_ros.messages import ns_to_stamp
 from dobc_ros.nodes.common import DobcNode, run_nodes
-from dobc_ros.ros.topics import CLOCK_QOS, LOOP_QOS, LOOP_TOPICS, TOPIC_APPLIED, TOPIC_CLOCK, TOPIC_COMMAND, TOPIC_STATE
+from dobc_ros.ros.topics import CLOCK_QOS, LOOP_QOS, TOPIC_APPLIED, TOPIC_CLOCK, TOPIC_COMMAND, TOPIC_STATE, peers_matched
 from dobc_ros.sync import PlantLockstep, PlantRealtime, Sample, StartGate
 
 
@@ -62,7 +62,7 @@ class PlantSimulator(DobcNode):
         else:
             self.sync = PlantRealtime(self.diag, self.T_ns, self.timing, self.params.stale_limit)
             self.t0_ns = self.get_clock().now().nanoseconds
-            self.diag.sources += [self.timing.summary, self.realtime_diagnostics]
+            self.diag.sources += [self.timing.summary, self.sync.diagnostics]
             self._tick_timer = self.create_timer(self.T, self.realtime_tick, clock=self.steady)
 
     def stamp(self) -> int:
@@ -119,15 +119,8 @@ class PlantSimulator(DobcNode):
         self.pub_applied.publish(applied)
 
     def peers_matched(self) -> bool:
-        """Start condition: ``start_after_subscribers`` on ``state``, a command publisher, and the extra
-        subscribers (recorders, ``start_after_subscribers - 3``) on every other loop topic."""
-        need = int(self.values["start_after_subscribers"])
-        if self.pub_state.get_subscription_count() < need:
-            return False
-        ns = self.get_namespace().rstrip("/")
-        if self.count_publishers(f"{ns}/{TOPIC_COMMAND}") < 1:
-            return False
-        return all(self.count_subscribers(f"{ns}/{t}") >= max(0, need - 3) for t in LOOP_TOPICS)
+        """Start condition: see :func:`dobc_ros.ros.topics.peers_matched`."""
+        return peers_matched(self, self.pub_state, int(self.values["start_after_subscribers"]))
 
     def on_command(self, msg: JointState) -> None:
         sample = self.receive(TOPIC_COMMAND, msg, self.labels["v"])
@@ -186,17 +179,6 @@ class PlantSimulator(DobcNode):
         self._t0_wall = mono_now - late
         self.t0_ns = ros_now - int(round(late * 1e9))
         return late
-
-    def realtime_diagnostics(self) -> dict[str, str]:
-        """The sense-to-actuate latency (state stamp -> command received) and the early ticks held."""
-        sync = self.sync
-        assert isinstance(sync, PlantRealtime)
-        out = {"early_ticks": str(sync.early_ticks)} if sync.early_ticks else {}
-        if sync.latency:
-            lat = np.asarray(sync.latency)
-            out.update(latency_p50_ms=f"{1e3 * np.percentile(lat, 50):.3f}",
-                       latency_p99_ms=f"{1e3 * np.percentile(lat, 99):.3f}", latency_max_ms=f"{1e3 * lat.max():.3f}")
-        return out
 
 
 def main(args: list[str] | None = None) -> int:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 #: every loop topic: reliable + keep-last, deep enough that echo and bag recording see every message
@@ -25,3 +27,14 @@ LOOP_TOPICS = (TOPIC_REFERENCE, TOPIC_STATE, TOPIC_DISTURBANCE, TOPIC_VIRTUAL, T
 TOPIC_CLOCK = "/clock"
 TOPIC_DIAGNOSTICS = "/diagnostics"
 DEFAULT_NAMESPACE = "/dobc"
+
+
+def peers_matched(node: Any, state_publisher: Any, need: int) -> bool:
+    """The plant's start condition: ``need`` subscribers on ``state``, a ``command`` publisher, and the extra
+    subscribers (recorders: ``need - 3``) on every other loop topic of ``node``'s namespace."""
+    if state_publisher.get_subscription_count() < need:
+        return False
+    ns = node.get_namespace().rstrip("/")
+    if node.count_publishers(f"{ns}/{TOPIC_COMMAND}") < 1:
+        return False
+    return all(node.count_subscribers(f"{ns}/{t}") >= max(0, need - 3) for t in LOOP_TOPICS)
