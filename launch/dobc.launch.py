@@ -17,8 +17,9 @@ code (3: the loop diverged), or any other node exits while the run is up, the
 launch logs that process's name and code and exits 1: ``ros2 launch``
 returns what ``LaunchService.run()`` returns, which is 0 or 1 (1 when an
 exception was raised in the launch), so the plant's own code cannot be passed
-through; ``dobc-launch`` passes it through. With ``external_plant:=true`` no
-process ends the run by itself: it runs until Ctrl-C, or a node exits.
+through; ``dobc-launch`` passes it through. Ctrl-C stops every node and the
+launch exits 0 (``launch`` sets no code for SIGINT). With ``external_plant:=true``
+no process ends the run by itself: it runs until Ctrl-C, or a node exits.
 """
 
 import contextlib
