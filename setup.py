@@ -8,10 +8,23 @@ wheels with the ``ros`` extra (Kilted) or ``ros-jazzy`` extra (Jazzy).
 from glob import glob
 
 from setuptools import find_packages, setup
+from setuptools.command.build_py import build_py
 
 PACKAGE = "dobc_ros"
 NODES = ["plant_simulator", "disturbance_observer", "adaptive_fuzzy_controller", "reference_generator"]
 ROS_WHEELS = ["rclpy", "rmw-fastrtps-cpp", "std-msgs", "geometry-msgs", "sensor-msgs", "diagnostic-msgs", "rosgraph-msgs"]
+
+class BuildPyWithConfigs(build_py):
+    """Also copy config/*.yaml into the package (dobc_ros/config/): a wheel then carries its default scenario."""
+
+    def run(self):
+        super().run()
+        if not getattr(self, "editable_mode", False):  # an editable install reads config/ of the checkout
+            target = f"{self.build_lib}/{PACKAGE}/config"
+            self.mkpath(target)
+            for path in glob("config/*.yaml"):
+                self.copy_file(path, target)
+
 
 setup(
     name=PACKAGE,
@@ -32,6 +45,7 @@ setup(
         "ros-jazzy": [f"ros-jazzy-{w}" for w in ROS_WHEELS],
         "bag": ["rosbags>=0.10", "mcap-ros2-support"],
         "dask": ["dask[distributed]"],
+        "progress": ["tqdm"],
         "fast": ["numba"],
         "robots": ["pin", "mujoco"],
         "analysis": ["casadi"],
@@ -44,6 +58,7 @@ setup(
     description="DOBC adaptive fuzzy tracking control (Chen, Chen & Wu 2014) on ROS 2",
     license="Apache-2.0",
     tests_require=["pytest"],
+    cmdclass={"build_py": BuildPyWithConfigs},
     entry_points={
         "console_scripts": [f"{node} = {PACKAGE}.nodes.{node}:main" for node in NODES] + [
             f"composed = {PACKAGE}.nodes.composed:main",

@@ -203,9 +203,10 @@ class ClockProgress:
     launcher is the one honest signal of how far the run is that needs no
     change in the nodes. It runs only when the bar is drawn (a terminal, not
     ``--quiet``), in the children's domain and discovery range, and leaves
-    rclpy's signal handlers out (the launcher handles Ctrl-C itself). Its cost,
-    measured on the 2-core development host, is in docs/PERFORMANCE.md's notes
-    of the launcher.
+    rclpy's signal handlers out (the launcher handles Ctrl-C itself). Its cost
+    was not resolved on the shared 2-core host: stepping 5000 samples took
+    9.44 and 9.84 s with the bar, 8.47 and 9.33 s without (interleaved runs of
+    ``dobc-launch --duration 5`` under ``script``, load average 8-11).
     """
 
     def __init__(self, duration: float, rate: float, env: dict[str, str]) -> None:
@@ -224,7 +225,7 @@ class ClockProgress:
                 os.environ.pop(var, None)
         self.duration, self.rate = duration, rate
         self.t = 0.0
-        self.bar = Bar(int(round(duration * rate)), "dobc-launch lockstep", "step", True)
+        self.bar: Bar | None = None  # drawn from the first /clock on, so the start-up does not count in steps/s
         self.context = rclpy.Context()
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
         self.node = rclpy.create_node("dobc_launch_progress", context=self.context, enable_rosout=False,
@@ -247,12 +248,16 @@ class ClockProgress:
 
     def show(self) -> None:
         """Draw the newest simulated time (called from the launcher's supervision loop)."""
-        self.bar.update_to(round(self.t * self.rate), f"t={self.t:.2f}/{self.duration:g} s")
+        if self.bar is None and self.t > 0.0:
+            self.bar = Bar(int(round(self.duration * self.rate)), "dobc-launch lockstep", "step", True)
+        if self.bar is not None:
+            self.bar.update_to(round(self.t * self.rate), f"t={self.t:.2f}/{self.duration:g} s")
 
     def close(self) -> None:
         """Stop the subscription and finish the bar's line."""
         self.show()
-        self.bar.close()
+        if self.bar is not None:
+            self.bar.close()
         self.executor.shutdown(timeout_sec=1.0)
         self.node.destroy_node()
         if self.context.ok():

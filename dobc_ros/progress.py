@@ -8,6 +8,7 @@ without it the commands run exactly as with the bar off.
 from __future__ import annotations
 
 import importlib.util
+import os
 import sys
 from types import TracebackType
 from typing import Any, TextIO
@@ -22,6 +23,14 @@ def wanted(quiet: bool = False, stream: TextIO | None = None) -> bool:
     """A bar is drawn: not ``quiet``, ``stream`` (default stderr) is a terminal, tqdm is installed."""
     s = sys.stderr if stream is None else stream
     return not quiet and bool(getattr(s, "isatty", lambda: False)()) and tqdm_available()
+
+
+def _columns() -> int:
+    """The width of the terminal on stderr; 0 when it reports none (tqdm would then draw nothing)."""
+    try:
+        return os.get_terminal_size(sys.stderr.fileno()).columns
+    except (OSError, ValueError):
+        return 0
 
 
 class Bar:
@@ -44,8 +53,9 @@ class Bar:
         if enabled:
             from tqdm import tqdm  # type: ignore[import-untyped, unused-ignore]
 
-            self._bar = tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, dynamic_ncols=True, leave=True,
-                             mininterval=0.2)
+            sized = _columns() > 0  # a terminal that reports no size (a fresh pseudo-terminal) gets 80 x 24
+            self._bar = tqdm(total=total, desc=desc, unit=unit, file=sys.stderr, leave=True, mininterval=0.2,
+                             dynamic_ncols=sized, ncols=None if sized else 80, nrows=None if sized else 24)
 
     @property
     def active(self) -> bool:

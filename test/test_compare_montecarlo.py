@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
+from pty_run import run_on_pty
 
 from dobc_ros import compare, montecarlo
 from dobc_ros.batch import load_case, parse_override, run_case
@@ -295,3 +296,34 @@ def test_ablations_doc_tables_are_the_generated_files():
     script = (ROOT / "docs" / "ablations" / "run_all.sh").read_text()
     for f in files:
         assert f"$O/{f.parent.name} " in script, f.parent.name
+
+
+# --------------------------------------------------------------------------- progress bars
+
+MC_ARGV = ["dobc_ros.montecarlo", THIRD, "--runs", "3", "--duration", "0.2", "--transient", "0.1", "--workers", "1"]
+
+
+@pytest.mark.skipif(pytest.importorskip("tqdm") is None, reason="tqdm not installed")
+def test_montecarlo_draws_one_bar_per_batch_on_a_terminal():
+    rc, out, term = run_on_pty(MC_ARGV)
+    assert rc == 0 and "Success:" in out
+    assert "dobc-montecarlo" in term and "3/3" in term and "run/s" in term  # tqdm's count and rate
+    rc, out, term = run_on_pty(MC_ARGV + ["--quiet"])
+    assert rc == 0 and out == "" and term == ""
+
+
+def test_no_bar_when_stderr_is_not_a_terminal():
+    import subprocess
+    import sys
+
+    p = subprocess.run([sys.executable, "-m", *MC_ARGV], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert p.returncode == 0 and p.stderr == "" and "Success:" in p.stdout
+    argv = ["dobc_ros.compare", THIRD, "--duration", "0.2", "--transient", "0.1", "--workers", "1", "-o", "/dev/null/x"]
+    p = subprocess.run([sys.executable, "-m", *argv[:-2]], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert p.returncode == 2  # -o is required: argparse's usage error, nothing else
+
+
+def test_compare_counts_its_runs_on_a_terminal(tmp_path):
+    rc, out, term = run_on_pty(["dobc_ros.compare", THIRD, f"{THIRD}@delta=0.05", "--duration", "0.2", "--transient", "0.1",
+                                "--workers", "1", "-o", str(tmp_path / "cmp")])
+    assert rc == 0 and "2/2" in term and "dobc-compare" in term and "| run |" in out

@@ -206,9 +206,20 @@ def test_metrics_on_known_signals():
 
 
 def test_parameter_reference_is_in_sync():
-    from dobc_ros.core.config import schema_markdown
+    from dobc_ros.core.config import HANDWRITTEN_MARK, schema_markdown
 
-    assert (ROOT / "docs" / "PARAMETERS.md").read_text() == schema_markdown(), "run: python -m dobc_ros.core.config > docs/PARAMETERS.md"
+    text = (ROOT / "docs" / "PARAMETERS.md").read_text()
+    assert text.split(HANDWRITTEN_MARK)[0] == schema_markdown() + "\n", "run: python -m dobc_ros.core.config --update docs/PARAMETERS.md"
+    assert "## Live changes the default scenario tolerates" in text.split(HANDWRITTEN_MARK)[1]
+
+
+def test_reference_update_keeps_the_handwritten_part(tmp_path):
+    from dobc_ros.core.config import HANDWRITTEN_MARK, schema_markdown, update_reference
+
+    p = tmp_path / "P.md"
+    p.write_text("# stale table\n" + HANDWRITTEN_MARK + "\nmeasured by hand\n")
+    update_reference(p)
+    assert p.read_text() == schema_markdown() + "\n" + HANDWRITTEN_MARK + "\nmeasured by hand\n"
 
 
 @pytest.mark.parametrize("changed,bad,message", [
@@ -234,3 +245,36 @@ def test_live_cross_check_skips_conditions_the_change_does_not_touch():
     _, warnings = validate({"observer_gain": [1.2]})
     assert any("K - 1.5 I" in w for w in warnings)
     assert cross_check(validate({"observer_gain": [1.2]})[0], list(SCHEMA), ["gamma"]) == []  # warned once, not per set
+
+
+def test_launch_with_an_exponent_literal_draws_its_bar_and_equals_dobc_sim(tmp_path):
+    """Live: the nodes (rcl) read ``delta: 5e-4`` as 0.0005 -- the lockstep run equals ``dobc-sim`` of the
+    ``0.0005`` file to 1e-9 -- and on a terminal ``dobc-launch`` draws the lockstep bar from ``/clock``."""
+    from pty_run import run_on_pty
+
+    from ros_helpers import fresh_domain_id
+
+    text = (ROOT / "config" / "paper_sec5_working.yaml").read_text()
+    assert "    delta: 0.0005 " in text
+    cfg = tmp_path / "exp.yaml"
+    cfg.write_text(text.replace("    delta: 0.0005 ", "    delta: 5e-4 "))
+    csv = tmp_path / "launch.csv"
+    rc, out, term = run_on_pty(["dobc_ros.launcher", "--config", str(cfg), "--duration", "0.5", "--csv", str(csv),
+                                "--domain-id", str(fresh_domain_id())], timeout=180)
+    assert rc == 0, term[-2000:]
+    assert "dobc-launch lockstep" in term and "500/500" in term and "step/s" in term
+    ref = tmp_path / "sim.csv"
+    assert sim.command(str(ROOT / "config" / "paper_sec5_working.yaml"), "sampled", 0.5, str(ref), quiet=True) == sim.ExitCode.OK
+    (cols, data), (ref_cols, ref_data) = read_csv(csv), read_csv(ref)
+    assert cols == ref_cols and data.shape == ref_data.shape == (501, 18)
+    assert_allclose(data, ref_data, rtol=0, atol=1e-9)
+
+
+def test_default_scenario_without_config(tmp_path, capsys):
+    out = tmp_path / "d.csv"
+    assert sim.command(None, "sampled", 0.2, str(out)) == sim.ExitCode.OK
+    err = capsys.readouterr().err
+    assert "using config " in err and "paper_sec5_working.yaml (the default scenario" in err
+    ref = tmp_path / "r.csv"
+    assert sim.command(str(ROOT / "config" / "paper_sec5_working.yaml"), "sampled", 0.2, str(ref), quiet=True) == sim.ExitCode.OK
+    assert out.read_bytes() == ref.read_bytes() and read_csv(out)[1].shape == (201, 18)

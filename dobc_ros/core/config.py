@@ -450,7 +450,8 @@ def validate(values: Mapping[str, Any], names: Iterable[str] | None = None) -> t
 
 def schema_markdown() -> str:
     """The parameter reference (docs/PARAMETERS.md), generated from :data:`SCHEMA`."""
-    lines = ["# Parameters", "", "Generated from `dobc_ros.core.config.SCHEMA` by `python -m dobc_ros.core.config`; a test keeps it in sync.",
+    lines = ["# Parameters", "", "Generated from `dobc_ros.core.config.SCHEMA` by `python -m dobc_ros.core.config --update docs/PARAMETERS.md`"
+             " (which keeps the hand-written part at the end); a test keeps it in sync.",
              "Every parameter is a ROS parameter of the node(s) listed; *read-only* ones are structural and fixed while a node runs.", "",
              "| name | type | default | node(s) | read-only | range / choices | description |", "|---|---|---|---|---|---|---|"]
     for s in SCHEMA.values():
@@ -468,5 +469,23 @@ def schema_markdown() -> str:
     return "\n".join(lines) + "\n"
 
 
+#: docs/PARAMETERS.md: the generated table comes before this line, the hand-written (measured) part after it
+HANDWRITTEN_MARK = "<!-- Generated above from SCHEMA; written by hand below (kept by --update). -->"
+
+
+def update_reference(path: str | Path) -> None:
+    """Rewrite the generated part of ``path`` (docs/PARAMETERS.md) from :data:`SCHEMA`, keeping what follows
+    :data:`HANDWRITTEN_MARK`."""
+    p = Path(path)
+    text = p.read_text() if p.exists() else ""
+    rest = text[text.index(HANDWRITTEN_MARK):] if HANDWRITTEN_MARK in text else HANDWRITTEN_MARK + "\n"
+    p.write_text(schema_markdown() + "\n" + rest)
+
+
 if __name__ == "__main__":
-    print(schema_markdown(), end="")
+    import sys
+
+    if sys.argv[1:2] == ["--update"] and len(sys.argv) == 3:
+        update_reference(sys.argv[2])
+    else:
+        print(schema_markdown(), end="")
