@@ -66,10 +66,10 @@ class Bar:
         """Set the count to ``n`` (never backwards) and the text after the bar."""
         if self._bar is None:
             return
+        if note:
+            self._bar.set_postfix_str(note, refresh=False)  # shown by the update's refresh
         if n > self._bar.n:
             self._bar.update(n - self._bar.n)
-        if note:
-            self._bar.set_postfix_str(note, refresh=False)
 
     def advance(self, k: float = 1, note: str = "") -> None:
         """Add ``k`` to the count."""

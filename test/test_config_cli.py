@@ -1,5 +1,6 @@
 """Parameter files, validation with the paper's conditions, dobc-sim CLI layers, metrics."""
 
+import inspect
 import subprocess
 import sys
 from pathlib import Path
@@ -13,7 +14,7 @@ from dobc_ros.core.config import SCHEMA, cross_check, dump_params, load_params_f
 from dobc_ros.core.errors import ConfigError
 from dobc_ros.core.metrics import compute_metrics
 from dobc_ros.core.records import read_csv
-from dobc_ros.core.simulate import csv_columns
+from dobc_ros.core.simulate import csv_columns, simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = sorted((ROOT / "config").glob("*.yaml"))
@@ -278,3 +279,20 @@ def test_default_scenario_without_config(tmp_path, capsys):
     ref = tmp_path / "r.csv"
     assert sim.command(str(ROOT / "config" / "paper_sec5_working.yaml"), "sampled", 0.2, str(ref), quiet=True) == sim.ExitCode.OK
     assert out.read_bytes() == ref.read_bytes() and read_csv(out)[1].shape == (201, 18)
+
+
+def test_dobc_sim_prints_nothing_extra_when_piped(tmp_path):
+    p = subprocess.run([sys.executable, "-m", "dobc_ros.sim", "--config", str(ROOT / "config" / "paper_sec5_working.yaml"),
+                        "--duration", "0.3", "-o", str(tmp_path / "o.csv")], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert p.returncode == 0 and p.stderr == "" and p.stdout.startswith("completed 0.3 s")
+
+
+@pytest.mark.skipif("progress" not in inspect.signature(simulate).parameters,
+                    reason="dobc_ros.core.simulate.simulate has no progress= argument yet (asked of the core loop's owner)")
+def test_dobc_sim_draws_its_bar_on_a_terminal(tmp_path):
+    from pty_run import run_on_pty
+
+    rc, out, term = run_on_pty(["dobc_ros.sim", "--duration", "2", "-o", str(tmp_path / "o.csv")])
+    assert rc == 0 and "dobc-sim sampled" in term and "2000/2000" in term and "step/s" in term
+    rc, out, term = run_on_pty(["dobc_ros.sim", "--duration", "2", "-o", str(tmp_path / "o.csv"), "--quiet"])
+    assert rc == 0 and out == "" and term == ""
