@@ -42,6 +42,12 @@ def _start_loop(procs: Processes) -> None:
     assert wait_for(lambda: "starting the real-time run" in procs.log("plant_simulator"), 60), procs.log("plant_simulator")
 
 
+def _topics_recorded(log: str) -> int:
+    """How many topics the recorder says it records (its last ``recording: N topics`` line)."""
+    counts = re.findall(r"^recording: (\d+) topics", log, re.M)
+    return int(counts[-1]) if counts else 0
+
+
 def _read(bag: Path) -> dict[str, list[int]]:
     """``{topic: [log_time_ns, ...]}`` of a closed bag (rosbags' Reader needs its metadata.yaml)."""
     from rosbags.rosbag2 import Reader
@@ -62,7 +68,9 @@ def _record_and_signal(tmp_path: Path, signals: list[tuple[float, int]]) -> tupl
     with procs:
         _start_loop(procs)
         rec = procs.start("recorder", _tool("bag", "record", "-a", "-o", str(bag)))
-        assert wait_for(lambda: "recording:" in procs.log("recorder"), 30), procs.log("recorder")
+        # every loop topic subscribed (-a finds them over a few discovery rounds on a loaded machine), plus
+        # /parameter_events at the least
+        assert wait_for(lambda: _topics_recorded(procs.log("recorder")) > len(LOOP_TOPICS), 30), procs.log("recorder")
         time.sleep(RECORD_TIME)
         first = None
         for delay, signum in signals:
