@@ -16,8 +16,6 @@ DEFAULT_NAMESPACE = "/dobc"
 PLANT = "plant_simulator"
 #: the executable that runs the four nodes in one process (:mod:`dobc_ros.nodes.composed`)
 COMPOSED = "composed"
-#: the scenario run when no config is given: ``share/dobc_ros/config/<this>`` of the installed package
-DEFAULT_CONFIG_NAME = "paper_sec5_working.yaml"
 
 
 @dataclass

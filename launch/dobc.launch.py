@@ -34,8 +34,9 @@ from launch.event_handlers import OnProcessExit, OnShutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from dobc_ros.configs import DEFAULT_CONFIG
 from dobc_ros.exit_codes import ExitCode
-from dobc_ros.launch_table import DEFAULT_CONFIG_NAME, DEFAULT_NAMESPACE, PACKAGE, parameter_overrides, processes
+from dobc_ros.launch_table import DEFAULT_NAMESPACE, PACKAGE, parameter_overrides, processes
 
 
 class RunFailed(RuntimeError):
@@ -101,7 +102,8 @@ def _processes(context, *args, **kwargs):
 
 
 def generate_launch_description():
-    default_config = os.path.join(get_package_share_directory(PACKAGE), "config", DEFAULT_CONFIG_NAME)
+    # the installed share/dobc_ros/config copy of the default scenario (dobc_ros.configs names it)
+    default_config = os.path.join(get_package_share_directory(PACKAGE), "config", DEFAULT_CONFIG)
     return LaunchDescription([
         DeclareLaunchArgument("config", default_value=default_config,
                               description="ROS 2 parameters file of the scenario (default: the installed package's "
