@@ -172,7 +172,7 @@ def _halved(p: Problem, plant: Any, best: Solution, resim_step: float) -> dict[s
             "objective_change": sol.objective - best.objective, "seconds": round(sol.seconds, 2)}
 
 
-def _windows(plant: Any, values: Mapping[str, Any], f: Any, reference: Any, lower: Array, upper: Array,
+def windowed_bounds(plant: Any, values: Mapping[str, Any], f: Any, reference: Any, lower: Array, upper: Array,
              duration: float, transient: float, st: BoundSettings) -> list[dict[str, Any]]:
     """Minimax bounds on ``[a, a + L]`` with ``x(a)`` free in ``x_d(a) +- window_box``."""
     n, m = int(values["n"]), int(values["m"])
@@ -260,7 +260,7 @@ def compute_bound(values: Mapping[str, Any], objective: str = "minimax", duratio
         report.halved = _halved(p, plant, best, st.resim_step)
         say(f"h/2: {report.halved['status']}, objective {report.halved['solver_objective']:.6g}")
     if st.window > 0:
-        report.windows = _windows(plant, values, f, reference, lower, upper, duration, transient, st)
+        report.windows = windowed_bounds(plant, values, f, reference, lower, upper, duration, transient, st)
         say(f"windows: {len(report.windows)}, largest bound {report.window_bound()}")
     report.seconds = time.perf_counter() - start
     return report
