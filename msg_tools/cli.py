@@ -3,7 +3,7 @@
 Layers, as in the ``rosbags`` CLI: :func:`main` parses the arguments
 (argparse; a usage error exits 2) and calls one command function per
 sub-command (``topic_echo`` ...), which runs the core (:mod:`msg_tools.topic`,
-:mod:`msg_tools.bag`, :mod:`msg_tools.param`) and turns its
+:mod:`msg_tools.bag`, :mod:`msg_tools.param`, :mod:`msg_tools.lifecycle`) and turns its
 :class:`~msg_tools.errors.ToolError` into one line on stderr and an exit code:
 0 success, 1 error (node/topic not found, timeout, refused), 2 bad arguments.
 
@@ -196,6 +196,44 @@ def param_load(node: str, file: str, timeout: float = DEFAULT_TIMEOUT) -> int:
     return ExitCode.OK if all(ok for _, ok, _ in results) else ExitCode.ERROR
 
 
+# ------------------------------------------------------------------ lifecycle
+
+@_reports_errors
+def lifecycle_get(node: str, timeout: float = DEFAULT_TIMEOUT) -> int:
+    """``lifecycle get NODE``: the state, ``inactive [2]``."""
+    from .lifecycle import LifecycleClient, format_state
+
+    with RosSession() as s:
+        print(format_state(*LifecycleClient(s, node, timeout).state()))
+    return ExitCode.OK
+
+
+@_reports_errors
+def lifecycle_set(node: str, transition: str, timeout: float = DEFAULT_TIMEOUT) -> int:
+    """``lifecycle set NODE TRANSITION``: exit 1 if the node refuses it (its log says why)."""
+    from .lifecycle import LifecycleClient, parse_transition, set_state
+
+    label = parse_transition(transition)
+    with RosSession() as s:
+        ok, after = set_state(LifecycleClient(s, node, timeout), label)
+    if ok:
+        print("Transitioning successful")
+        return ExitCode.OK
+    print(f"Transitioning failed (now {after}; the node's log says why)", file=sys.stderr)
+    return ExitCode.ERROR
+
+
+@_reports_errors
+def lifecycle_list(node: str, timeout: float = DEFAULT_TIMEOUT) -> int:
+    """``lifecycle list NODE``: the transitions available from the current state."""
+    from .lifecycle import LifecycleClient, format_transitions
+
+    with RosSession() as s:
+        for block in format_transitions(LifecycleClient(s, node, timeout).available()):
+            print(block)
+    return ExitCode.OK
+
+
 # ------------------------------------------------------------------ arguments
 
 def _positive(kind: type) -> Callable[[str], Any]:
@@ -230,7 +268,7 @@ def _timeout_arg(p: argparse.ArgumentParser) -> None:
 def parser() -> argparse.ArgumentParser:
     """The argument parser; each sub-command sets ``run(args) -> int``."""
     p = argparse.ArgumentParser(prog=PROG, description="ros2 topic/bag/param for dobc_ros, from rclpy wheels (no ROS distro needed).")
-    groups = p.add_subparsers(dest="group", metavar="{topic,bag,param}")
+    groups = p.add_subparsers(dest="group", metavar="{topic,bag,param,lifecycle}")
     groups.required = True
 
     topic = groups.add_parser("topic", help="list, echo, hz").add_subparsers(dest="verb", metavar="{list,echo,hz}")
@@ -295,6 +333,23 @@ def parser() -> argparse.ArgumentParser:
             q.add_argument(name)
         if verb == "dump":
             q.add_argument("-o", "--output", help="write the file here instead of stdout")
+        _timeout_arg(q)
+        q.set_defaults(run=run)
+
+    life = groups.add_parser("lifecycle", help="get, set, list (managed nodes)").add_subparsers(
+        dest="verb", metavar="{get,set,list}")
+    life.required = True
+    from .lifecycle import TRANSITIONS
+
+    for verb, help_, run in (
+        ("get", "print the node's lifecycle state", lambda a: lifecycle_get(a.node, a.timeout)),
+        ("set", "trigger a transition", lambda a: lifecycle_set(a.node, a.transition, a.timeout)),
+        ("list", "print the transitions available from the current state", lambda a: lifecycle_list(a.node, a.timeout)),
+    ):
+        q = life.add_parser(verb, help=help_)
+        q.add_argument("node", help="fully qualified node name, e.g. /dobc/adaptive_fuzzy_controller")
+        if verb == "set":
+            q.add_argument("transition", help=f"one of {', '.join(TRANSITIONS)}")
         _timeout_arg(q)
         q.set_defaults(run=run)
     return p
