@@ -21,6 +21,8 @@ from dobc_ros.ros.topics import DIAGNOSTICS_QOS, LOOP_QOS
 from dobc_ros.sync import Input, LockstepJoin, LoopTiming, Now, RealtimeJoin, Sample
 
 __all__ = ["DIAGNOSTICS_QOS", "LOOP_QOS", "DobcNode", "make_executor", "run_nodes", "spin_until"]
+#: what lockstep strategies get for the time (they use only the stamps)
+NO_CLOCK = Now(0.0)
 
 
 class DobcNode(Node):
@@ -51,7 +53,9 @@ class DobcNode(Node):
                             timing=self.timing if timed else None)
 
     def now(self) -> Now:
-        """The clocks, read once."""
+        """The clocks, read once (lockstep: not read; its time is the samples' stamps)."""
+        if self.params.lockstep:
+            return NO_CLOCK
         return Now(time.monotonic(), self.get_clock().now().nanoseconds, time.time())
 
     def receive(self, topic: str, msg: JointState, labels: Sequence[str], shape: tuple[int, ...] | None = None
