@@ -37,7 +37,7 @@ PARTS = {
     "plant: RK4 of (52) over one period": ("step.py", "advance"),
     "observer update (46)-(47)": ("observer.py", "update"),
     "observer estimate (47)": ("observer.py", "estimate"),
-    "CSV row": ("simulate.py", "_row"),
+    "CSV row": ("sampled.py", "sample_row"),
     "divergence check": ("step.py", "check"),
     "saturation (40)": ("step.py", "apply"),
 }

@@ -62,7 +62,7 @@ def test_the_kernel_compiles_the_python_float_functions_and_they_agree(rng):
         for got, want in [(compiled._f52(*x), plants.eq52_F(*x)), (compiled._g52(*x), plants.eq52_G(*x)),
                           (compiled._dyn(3.0, x, u, p), plants.eq52_dynamics(3.0, x, u, p)),
                           (compiled._rk4(3.0, x, u, p, 1e-3), rk4_floats(plants.eq52_dynamics)(3.0, x, u, p, 1e-3)),
-                          (compiled._errors(*a[:3], 3.0, 2.0), controller.second_order_errors(*a[:3], 3.0, 2.0)),
+                          (compiled._errors(*a[:4], 2.0), controller.second_order_errors(*a[:4], 2.0)),
                           (compiled._solve(*a[:4], 5e-4, *a[4:6], 1e4)[1:], controller.closed_form_solve(*a[:4], 5e-4, *a[4:6], 1e4)[1:]),
                           ((compiled._weight(*a[:5]),), (controller.diagonal_weight_update(*a[:5]),)),
                           ((compiled._observe(*a[:8], 1e-3),), (observer.diagonal_update(*a[:8], 1e-3),))]:

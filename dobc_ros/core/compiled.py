@@ -119,8 +119,10 @@ def _sampled_kernel(steps: int, T: float, H: float, substeps: int, x: Array, zha
         # error signals, eqs. (27)-(29), (31) (n = 2)
         e1 = Yd[k, 0, 0] - x11
         e2 = Yd[k, 0, 1] - x12
-        es1, _, tau1 = _errors(e1, Yd[k, 1, 0] - x21, Yd[k, 2, 0], k0gain, gamma)
-        es2, _, tau2 = _errors(e2, Yd[k, 1, 1] - x22, Yd[k, 2, 1], k0gain, gamma)
+        ed1 = Yd[k, 1, 0] - x21
+        ed2 = Yd[k, 1, 1] - x22
+        es1, tau1 = _errors(ed1, k0gain * e1, k0gain * ed1, Yd[k, 2, 0], gamma)
+        es2, tau2 = _errors(ed2, k0gain * e2, k0gain * ed2, Yd[k, 2, 1], gamma)
         # fuzzy basis, eq. (5), diagonal rules in the log domain (numpy's FuzzySystem.basis: vectorised)
         lo = math.inf
         for j in range(r):

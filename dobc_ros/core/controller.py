@@ -154,16 +154,15 @@ class ErrorSignals:
     tau: Array
 
 
-def second_order_errors(e: Any, ed: Any, ydd: Any, k0: float, gamma: float) -> tuple[Any, Any, Any]:
-    """``(e_s, ebar_s, tau)`` of eqs. (28), (29), (31) for ``n = 2``: ``e_s = e' + k_0 e``, ``ebar_s = k_0 e'``,
-    ``tau = y_d'' + gamma e_s + ebar_s``.
+def second_order_errors(ed: Any, k0e: Any, es_bar: Any, ydd: Any, gamma: float) -> tuple[Any, Any]:
+    """``(e_s, tau)`` of eqs. (28), (31) for ``n = 2``: ``e_s = e' + k_0 e``, ``tau = y_d'' + gamma e_s + ebar_s``,
+    from ``e'``, ``k_0 e`` and ``ebar_s = k_0 e'`` (eq. 29).
 
-    Operators only, so one function serves arrays of shape (m,) (:func:`error_signals`) and the floats of one
-    output (:mod:`dobc_ros.core.compiled`, compiled).
+    Operators only, so one function serves arrays of shape (m,) (:func:`error_signals`, which forms ``k_0 e``
+    and ``k_0 e'`` with one product) and the floats of one output (:mod:`dobc_ros.core.compiled`, compiled).
     """
-    es_bar = k0 * ed
-    es = ed + k0 * e
-    return es, es_bar, ydd + gamma * es + es_bar
+    es = ed + k0e
+    return es, ydd + gamma * es + es_bar
 
 
 def error_signals(x: Array, Yd: Array, k: Array, gamma: float, n: int, m: int) -> ErrorSignals:
@@ -183,8 +182,10 @@ def error_signals(x: Array, Yd: Array, k: Array, gamma: float, n: int, m: int) -
     E = Yd[:n] - np.asarray(x, dtype=float).reshape(n, m)
     if n == 1:
         es, es_bar = E[0].copy(), np.zeros(m)
-    elif n == 2:
-        es, es_bar, tau = second_order_errors(E[0], E[1], Yd[2], float(k[0]), gamma)
+    elif n == 2:  # one product gives both k_0 e (for e_s) and k_0 e' (= ebar_s)
+        kE = float(k[0]) * E
+        es_bar = kE[1]
+        es, tau = second_order_errors(E[1], kE[0], es_bar, Yd[2], gamma)
         return ErrorSignals(E=E, es=es, es_bar=es_bar, tau=tau)
     else:
         kf = k.tolist() if isinstance(k, np.ndarray) else [float(ki) for ki in k]

@@ -16,6 +16,8 @@ which is stable for any ``K T``.
 
 from __future__ import annotations
 
+from itertools import repeat
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -138,11 +140,9 @@ class DisturbanceObserver:
             b = np.asarray(drive_input, dtype=float)
             b = (self.plant.G(x) @ b if self.drive != "virtual_control" else b).tolist()
             zoh = self._zoh
-            self.zhat = np.array([
-                diagonal_update(dec, gam, k, z, a, a1, f, bj, span)
-                for dec, gam, k, z, a, a1, f, bj in zip(zoh.decay_list, zoh.gain_list, self._K_diag_list,
-                                                        np.asarray(self.zhat, dtype=float).tolist(), xn.tolist(),
-                                                        xn_next.tolist(), F, b)])
+            self.zhat = np.array(list(map(diagonal_update, zoh.decay_list, zoh.gain_list, self._K_diag_list,
+                                          np.asarray(self.zhat, dtype=float).tolist(), xn.tolist(), xn_next.tolist(),
+                                          F, b, repeat(span, m))))
             return
         zoh = self._zoh if periods == 1 else LinearZOH(self._K, span)
         measured = (xn_next - xn) / span - self.drive_term(x, drive_input)

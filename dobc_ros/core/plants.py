@@ -62,7 +62,7 @@ class Plant:
     tuple :attr:`dynamics_params`) with the same arithmetic, written with
     :mod:`math` on scalars only, so that it runs as Python and compiles with numba
     unchanged (:mod:`dobc_ros.core.compiled`). :class:`dobc_ros.core.step.PlantStepper`
-    then runs RK4 on floats (:func:`~dobc_ros.core.integrate.rk4_step_floats`). It
+    then runs RK4 on floats (:func:`~dobc_ros.core.integrate.rk4_floats`). It
     may raise ``OverflowError``/``ValueError`` (``math.exp`` overflow,
     ``math.sin(inf)``), in which case the stepper repeats the period with the
     array path, whose ``inf``/``nan`` the divergence check then reports;

@@ -37,8 +37,9 @@ from .build import build_controller, build_observer, build_plant, build_referenc
 from .config import SCHEMA, validate
 from .controller import AdaptiveFuzzyController, ControlOutput
 from .errors import ConfigError, DivergenceError, SingularGainError
+from .labels import state_labels
 from .observer import DisturbanceObserver
-from .step import PlantStepper, build_plant_stepper, state_labels
+from .step import PlantStepper, build_plant_stepper
 
 Array = NDArray[np.float64]
 
@@ -138,6 +139,11 @@ class SampledLoop:
         self._table = getattr(self.ref, "table", None)  # a reference that can be evaluated on the time grid in blocks
         self._block: Array = np.empty(0)
         self._block_start = -1
+        # the per-sample calls, bound once (the objects stay the same for the whole run; set_params changes them
+        # in place): a sample costs ~40 us in Python, of which attribute look-ups would otherwise be ~1 us
+        self._estimate, self._law, self._apply = self.obs.estimate, self.ctrl.law, self.stepper.apply
+        self._update_weights, self._advance, self._check = self.ctrl.update_weights, self.stepper.advance, self.stepper.check
+        self._update_observer = self.obs.update
 
     def reference(self, k: int) -> Array:
         """``Yd_k = y_d^(0..n)(k T)``, shape (n+1, m): from a block of :data:`REFERENCE_BLOCK` samples when the
@@ -160,13 +166,14 @@ class SampledLoop:
             The Section 4 law meets a singular ``G(x)``.
         """
         t = k * self.T
-        Yd = self.reference(k)
-        dhat = self.obs.estimate(x)
+        j = k % REFERENCE_BLOCK
+        Yd = self._block[j] if k - j == self._block_start else self.reference(k)
+        dhat = self._estimate(x)
         try:
-            out = self.ctrl.law(x, Yd, dhat)
+            out = self._law(x, Yd, dhat)
         except SingularGainError as exc:
             raise DivergenceError(t, str(exc)) from None
-        return Sample(k, t, x, Yd, dhat, out, self.stepper.apply(out.v))
+        return Sample(k, t, x, Yd, dhat, out, self._apply(out.v))
 
     def update(self, sample: Sample) -> Array:
         """Advance one control period from ``sample``: ``W_{k+1}``, ``x_{k+1}`` (checked), ``zhat_{k+1}``.
@@ -181,11 +188,11 @@ class SampledLoop:
         DivergenceError
             ``x_{k+1}`` is non-finite or beyond ``divergence_bound``.
         """
-        out, x = sample.out, sample.x
-        self.ctrl.update_weights(out)
-        x_next = self.stepper.advance(sample.t, x, sample.u)
-        self.stepper.check(sample.t + self.T, x_next, self.labels)
-        self.obs.update(x, x_next, out.ur if self.obs.drive == "virtual_control" else out.v)
+        _, t, x, _, _, out, u = sample
+        self._update_weights(out)
+        x_next = self._advance(t, x, u)
+        self._check(t + self.T, x_next, self.labels)
+        self._update_observer(x, x_next, out.ur if self.obs.drive == "virtual_control" else out.v)
         return x_next
 
     def set_params(self, changes: Mapping[str, Any], x: Array) -> None:
@@ -222,10 +229,10 @@ class SampledLoop:
             At the first non-finite row or diverged state (the rows before it are in ``rows``).
         """
         x = self.x0 if x is None else x
-        output, update, row, append = self.output, self.update, self.row, rows.append
+        output, update, append, ctrl = self.output, self.update, rows.append, self.ctrl
         for k in range(k0, steps + 1):
             s = output(k, x)
-            r = row(s)
+            r = sample_row(s.t, x, s.Yd, s.out, s.u, s.dhat, ctrl.W)
             if not finite(r):
                 raise DivergenceError(s.t, "non-finite control signal")
             append(r)

@@ -26,10 +26,11 @@ from .build import period
 from .controller import AdaptiveFuzzyController, ControlOutput
 from .errors import ConfigError, DivergenceError, SingularGainError
 from .integrate import rk4_step
+from .labels import state_labels
 from .observer import DisturbanceObserver
 from .records import columns_of
 from .sampled import SampledLoop, finite, sample_row
-from .step import PlantStepper, state_labels
+from .step import PlantStepper
 
 Array = NDArray[np.float64]
 MODES = ("continuous", "sampled")
