@@ -2,6 +2,10 @@
 
 ``--composed`` runs the four in one process instead (:mod:`dobc_ros.nodes.composed`):
 faster, but a fault of one node ends them all (and ``--respawn`` restarts all four).
+``--external-plant`` starts every node but the plant simulator (a robot, ``mujoco_robot`` or another
+simulator is the plant, and counts a recorder in its ``start_after_subscribers``): the run then ends
+when the plant's ``/clock`` reaches ``--duration`` (lockstep) or after ``--duration`` seconds of wall
+time (real time), or on Ctrl-C; ``--record``, ``--csv`` and ``--plots`` work as without it.
 
 Layers: :func:`main` (argparse) -> :func:`command` (prints, returns the exit
 code) -> :class:`Launch` (raises :class:`LaunchError`).
@@ -83,7 +87,10 @@ class Launch:
 
     def __init__(self, config: str, mode: str, duration: float, record: str | None = None,
                  domain_id: int | None = None, network: bool = False, respawn: bool = False,
-                 namespace: str = DEFAULT_NAMESPACE, logdir: str | None = None, composed: bool = False) -> None:
+                 namespace: str = DEFAULT_NAMESPACE, logdir: str | None = None, composed: bool = False,
+                 external_plant: bool = False) -> None:
+        if composed and external_plant:
+            raise LaunchError("--composed and --external-plant exclude each other: the composed process runs the plant")
         self.config = str(Path(config).resolve())
         self.mode = mode
         self.duration = duration
@@ -91,7 +98,7 @@ class Launch:
         self.respawn = respawn
         self.composed = composed
         #: the process whose exit ends the run: the plant's, or the one process of all four
-        self.plant = COMPOSED if composed else "plant_simulator"
+        self.plant: str | None = None if external_plant else COMPOSED if composed else "plant_simulator"
         self.namespace = namespace
         self.env = dict(os.environ)
         if not network:
@@ -109,7 +116,8 @@ class Launch:
         self.logdir = Path(logdir) if logdir else None
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
         self.respawns: dict[str, int] = {}
-        self.entries = {e.name: e for e in node_table(mode, duration, recorders=1 if record else 0)}
+        self.entries = {e.name: e for e in node_table(mode, duration, recorders=1 if record else 0)
+                        if not (external_plant and e.name == "plant_simulator")}
 
     def _cmd(self, name: str) -> list[str]:
         # The launcher's own values go in a second params file keyed by the node's full name: rcl lets a
@@ -146,11 +154,16 @@ class Launch:
 
     def wait(self, timeout: float, progress: ClockProgress | None = None) -> int:
         """Supervise until the plant exits; returns the exit code of the run."""
-        end = time.monotonic() + timeout
+        start = time.monotonic()
+        end = start + timeout
         while time.monotonic() < end:
             if progress is not None:
                 progress.show()
-            plant = self.procs[self.plant].poll()
+            if self.plant is None:  # an external plant: its /clock (lockstep) or the wall clock ends the run
+                if (progress.t if progress is not None else time.monotonic() - start) >= self.duration:
+                    time.sleep(1.0)  # the answers to the last sample
+                    return ExitCode.OK
+            plant = self.procs[self.plant].poll() if self.plant is not None else None
             if plant is not None and not (self.respawn and self.mode == "realtime" and plant not in (0, 1, 3)):
                 if plant not in (0, 1, 3):
                     print(f"dobc-launch: {self.plant} died (code {plant}); ending the run", file=sys.stderr)
@@ -202,14 +215,14 @@ class ClockProgress:
     every sample; a best-effort, keep-last-1 subscription in a thread of the
     launcher is the one honest signal of how far the run is that needs no
     change in the nodes. It runs only when the bar is drawn (a terminal, not
-    ``--quiet``), in the children's domain and discovery range, and leaves
+    ``--quiet``) or an external plant's clock ends the run, in the children's domain and discovery range, and leaves
     rclpy's signal handlers out (the launcher handles Ctrl-C itself). Its cost
     was not resolved on the shared 2-core host: stepping 5000 samples took
     9.44 and 9.84 s with the bar, 8.47 and 9.33 s without (interleaved runs of
     ``dobc-launch --duration 5`` under ``script``, load average 8-11).
     """
 
-    def __init__(self, duration: float, rate: float, env: dict[str, str]) -> None:
+    def __init__(self, duration: float, rate: float, env: dict[str, str], draw: bool = True) -> None:
         import threading
 
         import rclpy
@@ -223,7 +236,7 @@ class ClockProgress:
                 os.environ[var] = env[var]
             else:
                 os.environ.pop(var, None)
-        self.duration, self.rate = duration, rate
+        self.duration, self.rate, self.draw = duration, rate, draw  # draw False: only follow /clock
         self.t = 0.0
         self.bar: Bar | None = None  # drawn from the first /clock on, so the start-up does not count in steps/s
         self.context = rclpy.Context()
@@ -249,12 +262,15 @@ class ClockProgress:
     def show(self) -> None:
         """Draw the newest simulated time (called from the launcher's supervision loop)."""
         if self.bar is None and self.t > 0.0:
-            self.bar = Bar(int(round(self.duration * self.rate)), "dobc-launch lockstep", "step", True)
+            self.bar = Bar(int(round(self.duration * self.rate)), "dobc-launch lockstep", "step", self.draw)
         if self.bar is not None:
             self.bar.update_to(round(self.t * self.rate), f"t={self.t:.2f}/{self.duration:g} s")
 
-    def close(self) -> None:
-        """Stop the subscription and finish the bar's line."""
+    def close(self, completed: bool = False) -> None:
+        """Stop the subscription and finish the bar's line (at the full count if the plant ``completed``
+        ``stop_time``: the last ``/clock`` samples of a best-effort subscription may not have arrived)."""
+        if completed:
+            self.t = max(self.t, self.duration)
         self.show()
         if self.bar is not None:
             self.bar.close()
@@ -275,7 +291,8 @@ def _post(cmd: list[str], env: dict[str, str]) -> None:
 
 def command(config: str | None, mode: str, duration: float, record: str | None = None, plots: str | None = None,
             csv: str | None = None, domain_id: int | None = None, network: bool = False, respawn: bool = False,
-            timeout: float | None = None, logdir: str | None = None, composed: bool = False, quiet: bool = False) -> int:
+            timeout: float | None = None, logdir: str | None = None, composed: bool = False, quiet: bool = False,
+            external_plant: bool = False) -> int:
     """Run the node suite (``config`` None: the default scenario); print errors as one line; return the exit code."""
     try:
         if not duration > 0:
@@ -286,7 +303,8 @@ def command(config: str | None, mode: str, duration: float, record: str | None =
         if (plots or csv) and not record:
             tmp = tempfile.mkdtemp(prefix="dobc-bag-")
             record = str(Path(tmp) / "bag")
-        launch = Launch(config, mode, duration, record, domain_id, network, respawn, logdir=logdir, composed=composed)
+        launch = Launch(config, mode, duration, record, domain_id, network, respawn, logdir=logdir, composed=composed,
+                        external_plant=external_plant)
         limit = timeout if timeout is not None else 60.0 + (30.0 if mode == "lockstep" else 2.0) * duration
         code: int = ExitCode.INTERRUPTED
 
@@ -297,14 +315,14 @@ def command(config: str | None, mode: str, duration: float, record: str | None =
         progress = None
         try:
             launch.start()
-            if mode == "lockstep" and wanted(quiet):
-                progress = ClockProgress(duration, float(values["control_rate"]), launch.env)
+            if mode == "lockstep" and (wanted(quiet) or external_plant):  # an external plant's /clock ends the run
+                progress = ClockProgress(duration, float(values["control_rate"]), launch.env, draw=wanted(quiet))
             code = launch.wait(limit, progress)
         except KeyboardInterrupt:
             code = ExitCode.INTERRUPTED
         finally:
             if progress is not None:
-                progress.close()
+                progress.close(completed=code == ExitCode.OK)
             launch.stop()
             signal.signal(signal.SIGTERM, previous)
         outcomes: dict[int, str] = {ExitCode.OK: "completed", ExitCode.DIVERGED: "diverged", ExitCode.INTERRUPTED: "interrupted"}
@@ -347,6 +365,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--composed", action="store_true",
                    help="run the four nodes in one process (faster; no fault isolation between them)")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar and no 'using config' line")
+    p.add_argument("--external-plant", action="store_true",
+                   help="start every node but the plant simulator (a robot or mujoco_robot is the plant); the run ends "
+                        "at --duration of its /clock (lockstep) or of wall time (realtime)")
     return p
 
 
@@ -354,7 +375,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Console entry point."""
     a = parser().parse_args(argv)
     return command(a.config, a.mode, a.duration, a.record, a.plots, a.csv, a.domain_id, a.network, a.respawn,
-                   a.timeout, a.log_dir, a.composed, a.quiet)
+                   a.timeout, a.log_dir, a.composed, a.quiet, a.external_plant)
 
 
 if __name__ == "__main__":
