@@ -25,3 +25,7 @@ print("y1d = y2d = 0 at", np.round(t[(np.abs(Y[:, 0, 0]) < 2e-3) & (np.abs(Y[:, 
 st = BoundSettings(window=1.0, window_step=0.5, window_box=1.0)
 for w in windowed_bounds(plant, v, f, ref, lo, up, 9.0, 4.0, st):
     print(w["start"], w["start"] + 1, round(w["bound"], 6), w["status"])
+
+# the same windows around t = 2 pi with the working band widened 10x more (u1 x150, u2 x25): is the floor the band's?
+for w in windowed_bounds(plant, v, f, ref, 10 * lo, 10 * up, 7.5, 5.5, BoundSettings(window=1.0, window_step=0.5, window_box=1.0)):
+    print("band x10 of working:", w["start"], w["start"] + 1, round(w["bound"], 6), w["status"])
