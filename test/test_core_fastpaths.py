@@ -27,7 +27,7 @@ from dobc_ros.core import sampled as sampled_mod
 from dobc_ros.core.build import build_plant
 from dobc_ros.core.config import load_params_file, validate
 from dobc_ros.core.controller import CLOSED_FORM_CONDITION, AdaptiveFuzzyController, ControllerGains, closed_form_solve, error_signals, regularised_inverse, regularised_solve
-from dobc_ros.core.errors import DivergenceError
+from dobc_ros.core.errors import ConfigError, DivergenceError
 from dobc_ros.core.fuzzy import FuzzySystem
 from dobc_ros.core.integrate import LinearZOH, rk4_floats, rk4_step
 from dobc_ros.core.observer import DisturbanceObserver
@@ -433,3 +433,26 @@ def test_shipped_paper_config_runs_on_the_float_paths():
     assert build_plant(values).dynamics_floats is eq52_dynamics
     loop = SampledLoop(values)
     assert compiled.unsupported(loop.stepper, loop.obs, loop.ctrl, loop.ref) is None
+
+
+def test_sampled_loop_parameter_change_applies_from_the_next_sample_and_refusals_change_nothing():
+    values, _ = validate(load_params_file(ROOT / "config" / "paper_sec5_working.yaml"))
+    runs = []
+    for change in ({}, {"gamma": 6.0}):
+        loop = SampledLoop(values)
+        x, v = loop.x0, []
+        for k in range(200):
+            if k == 100 and change:
+                for bad in ({"n": 3}, {"gamma": 0.1}, {"no_such_parameter": 1.0}):
+                    with pytest.raises(ConfigError):
+                        loop.set_params(bad, x)
+                assert loop.params["gamma"] == 3.0
+                loop.set_params(change, x)
+                assert loop.params["gamma"] == 6.0
+            s = loop.output(k, x)
+            v.append(s.out.v)
+            x = loop.update(s)
+        runs.append(np.array(v))
+    assert_array_equal(runs[1][:100], runs[0][:100])  # samples before the change are untouched
+    assert np.all(np.any(runs[1][100:] != runs[0][100:], axis=1)[:5])  # and from sample 100 on the law differs
+    assert_array_equal(runs[0], simulate(values, "sampled", 0.199).column("v"))  # the loop simulate() runs
