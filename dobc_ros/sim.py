@@ -16,9 +16,8 @@ CSV holds every sample up to the last finite one).
 from __future__ import annotations
 
 import argparse
-import inspect
 import sys
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -50,24 +49,19 @@ def parser() -> argparse.ArgumentParser:
 
 
 def _simulate_with_bar(values: Mapping[str, Any], mode: str, duration: float, engine: str, show: bool) -> SimResult:
-    """:func:`simulate`, with a bar of the simulated time when ``show`` and the core reports progress.
-
-    The bar needs ``simulate(..., progress=callback)`` (``callback(t)`` with the
-    simulated time [s], called every few samples); with a core that has no such
-    argument the run is the same and draws no bar.
-    """
+    """:func:`simulate`, with a bar of the simulated time when ``show`` (the core calls back every few samples)."""
     rate = float(values["control_rate"])
     steps = int(round(duration * rate))
-    reports = "progress" in inspect.signature(simulate).parameters
-    with Bar(steps, f"dobc-sim {mode}", "step", show and reports) as bar:
+    with Bar(steps, f"dobc-sim {mode}", "step", show) as bar:
         if not bar.active:
             return simulate(values, mode, duration, engine)
 
         def progress(t: float) -> None:
             bar.update_to(round(t * rate), f"t={t:.2f}/{duration:g} s")
 
-        run: Callable[..., SimResult] = simulate
-        return run(values, mode, duration, engine, progress=progress)
+        result = simulate(values, mode, duration, engine, progress=progress)
+        bar.update_to(len(result.data) - 1, f"t={result.data[-1, 0] if len(result.data) else 0:.2f}/{duration:g} s")
+        return result
 
 
 def command(config: str | None, mode: str, duration: float, output: str, step: float | None = None,

@@ -1,6 +1,5 @@
 """Parameter files, validation with the paper's conditions, dobc-sim CLI layers, metrics."""
 
-import inspect
 import subprocess
 import sys
 from pathlib import Path
@@ -287,8 +286,16 @@ def test_dobc_sim_prints_nothing_extra_when_piped(tmp_path):
     assert p.returncode == 0 and p.stderr == "" and p.stdout.startswith("completed 0.3 s")
 
 
-@pytest.mark.skipif("progress" not in inspect.signature(simulate).parameters,
-                    reason="dobc_ros.core.simulate.simulate has no progress= argument yet (asked of the core loop's owner)")
+@pytest.mark.parametrize("mode", ["sampled", "continuous"])
+def test_progress_callback_reports_rising_time_and_does_not_change_the_run(mode):
+    values, _ = validate(load_params_file(ROOT / "config" / "paper_sec5_working.yaml"))
+    seen: list[float] = []
+    with_bar = simulate(values, mode, 1.2, progress=seen.append)
+    plain = simulate(values, mode, 1.2)
+    assert np.array_equal(with_bar.data, plain.data)
+    assert len(seen) >= 2 and seen == sorted(seen) and 0.0 <= seen[0] and seen[-1] <= 1.2
+
+
 def test_dobc_sim_draws_its_bar_on_a_terminal(tmp_path):
     from pty_run import run_on_pty
 

@@ -27,7 +27,7 @@ configurations it covers, built from the same scalar functions.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -45,6 +45,8 @@ Array = NDArray[np.float64]
 
 #: samples of the reference evaluated at once (references with a ``table`` method)
 REFERENCE_BLOCK = 1000
+#: samples between two calls of a run's ``progress`` callback
+PROGRESS_EVERY = 500
 
 #: controller parameters that :func:`apply_controller_changes` installs with ``set_gains``
 GAIN_PARAMS = ("k", "gamma", "beta", "adaptation_gain", "delta")
@@ -220,8 +222,12 @@ class SampledLoop:
         ``np.linalg.norm``)."""
         return sample_row(s.t, s.x, s.Yd, s.out, s.u, s.dhat, self.ctrl.W)
 
-    def run(self, rows: list[list[float]], steps: int, k0: int = 0, x: Array | None = None) -> None:
+    def run(self, rows: list[list[float]], steps: int, k0: int = 0, x: Array | None = None,
+            progress: Callable[[float], None] | None = None) -> None:
         """Append the rows of samples ``k0..steps`` to ``rows`` (from ``x``, default ``x0``).
+
+        ``progress(t)``, if given, is called with the simulated time [s] every
+        :data:`PROGRESS_EVERY` samples (a progress bar; it cannot change the run).
 
         Raises
         ------
@@ -238,6 +244,8 @@ class SampledLoop:
             append(r)
             if k < steps:
                 x = update(s)
+            if progress is not None and k % PROGRESS_EVERY == 0:
+                progress(s.t)
 
 
 def sample_row(t: float, x: Array, Yd: Array, out: ControlOutput, u: Array, dhat: Array, W: Array) -> list[float]:

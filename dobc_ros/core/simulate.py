@@ -15,7 +15,7 @@ Both record one row per control sample ``t_k = k T``.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -29,7 +29,7 @@ from .integrate import rk4_step
 from .labels import state_labels
 from .observer import DisturbanceObserver
 from .records import columns_of
-from .sampled import SampledLoop, finite, sample_row
+from .sampled import PROGRESS_EVERY, SampledLoop, finite, sample_row
 from .step import PlantStepper
 
 Array = NDArray[np.float64]
@@ -75,7 +75,8 @@ class SimResult:
         return columns_of(self.columns, self.data, prefix)
 
 
-def simulate(values: Mapping[str, Any], mode: str, duration: float, engine: str = "python") -> SimResult:
+def simulate(values: Mapping[str, Any], mode: str, duration: float, engine: str = "python",
+             progress: Callable[[float], None] | None = None) -> SimResult:
     """Run the closed loop for ``duration`` seconds.
 
     Parameters
@@ -88,6 +89,9 @@ def simulate(values: Mapping[str, Any], mode: str, duration: float, engine: str 
     engine : {"python", "numba"}
         ``numba`` (sampled mode only) runs the loop compiled where :mod:`dobc_ros.core.compiled`
         covers it and in Python from where it hands over (the result says which in ``engine``).
+    progress : callable, optional
+        ``progress(t)`` with the simulated time [s], called every few hundred samples (and once
+        after the compiled part); for a progress bar, it does not change the run.
 
     Raises
     ------
@@ -128,15 +132,17 @@ def simulate(values: Mapping[str, Any], mode: str, duration: float, engine: str 
         if why is None:
             head, k0, x = compiled.run(steps, T, x, stepper, obs, ctrl, ref)
             used = "numba" if k0 > steps else f"numba to sample {k0}, then python"
+            if progress is not None:
+                progress(min(k0, steps) * T)
         else:
             used = f"python (numba does not cover {why})"
     try:
         with np.errstate(all="ignore"):  # divergence is detected and reported, not warned about
             if mode == "sampled":
                 if k0 <= steps:
-                    loop.run(rows, steps, k0, x)
+                    loop.run(rows, steps, k0, x, progress)
             else:
-                _run_continuous(rows, steps, T, n, x, stepper, obs, ctrl, ref, labels)
+                _run_continuous(rows, steps, T, n, x, stepper, obs, ctrl, ref, labels, progress)
     except DivergenceError as exc:
         divergence = exc
     data = np.array(rows).reshape(len(rows), width)
@@ -151,7 +157,8 @@ def _law(ctrl: AdaptiveFuzzyController, t: float, x: Array, Yd: Array, dhat: Arr
 
 
 def _run_continuous(rows: list[list[float]], steps: int, T: float, n: int, x: Array, stepper: PlantStepper,
-                    obs: DisturbanceObserver, ctrl: AdaptiveFuzzyController, ref: Any, labels: list[str]) -> None:
+                    obs: DisturbanceObserver, ctrl: AdaptiveFuzzyController, ref: Any, labels: list[str],
+                    progress: Callable[[float], None] | None = None) -> None:
     N, m = x.size, obs.m
     r = ctrl.W.shape[0]
 
@@ -186,4 +193,6 @@ def _run_continuous(rows: list[list[float]], steps: int, T: float, n: int, x: Ar
         stepper.check(t + T, s[:N], labels)
         if not np.all(np.isfinite(s)):
             raise DivergenceError(t + T, "non-finite observer or weight state")
+        if progress is not None and k % PROGRESS_EVERY == 0:
+            progress(t)
     obs.zhat, ctrl.W = unpack(s)[1].copy(), unpack(s)[2].copy()
