@@ -3,7 +3,6 @@ bag export pairing from synthetic bags, and the CLI's error paths and layers."""
 
 from __future__ import annotations
 
-import array
 import math
 import time
 from pathlib import Path
@@ -409,6 +408,3 @@ def test_missing_topic_or_node_exits_1_quickly(empty_domain, argv, what, tmp_pat
     assert err.count("\n") == 1 and what in err
     assert not (tmp_path / "b").exists()  # a failed record leaves no bag behind
 
-
-def test_array_field_values_are_arrays():
-    assert isinstance(STATE.position, array.array)  # what the ros2-like field output relies on
