@@ -22,6 +22,16 @@ lockstep a restarted plant would restart /clock at 0, so a dead plant ends the
 run there). No child outlives the launcher:
 children are ended by PID, and on Linux they also get SIGTERM if the launcher
 itself is killed (PR_SET_PDEATHSIG).
+
+``--managed`` starts the controller and the observer as managed (lifecycle) nodes
+(``managed: true``, :mod:`dobc_ros.ros.lifecycle`) and drives them itself: it
+starts them (and the reference generator), triggers ``configure`` on both, then
+``activate`` on both (``msg-tools lifecycle set``, the standard lifecycle services),
+and only then starts the plant, so the loop starts with every node active, in
+lockstep and in real time alike. A managed node that refuses ``configure`` ends the
+launch with exit 1 (its log says why). A respawned managed node is driven again.
+With ``--composed`` the plant is in the same process: it starts once its peers are
+configured, and in real time runs with zero input until the controller is active.
 """
 
 from __future__ import annotations
@@ -39,7 +49,7 @@ from pathlib import Path
 from typing import Any
 
 from .configs import DEFAULT_CONFIG, config_or_default
-from .core.config import load_params_file, validate
+from .core.config import SCHEMA, load_params_file, validate
 from .core.errors import DobcError
 from .exit_codes import ExitCode
 from .launch_table import DEFAULT_NAMESPACE, node_table
@@ -83,12 +93,14 @@ class Launch:
         Restart a node that dies instead of ending the run.
     composed : bool
         Run the four nodes in one process (:mod:`dobc_ros.nodes.composed`) instead of one process each.
+    managed : bool
+        Start the controller and the observer as managed nodes and drive them to ``active`` (module docstring).
     """
 
     def __init__(self, config: str, mode: str, duration: float, record: str | None = None,
                  domain_id: int | None = None, network: bool = False, respawn: bool = False,
                  namespace: str = DEFAULT_NAMESPACE, logdir: str | None = None, composed: bool = False,
-                 external_plant: bool = False) -> None:
+                 external_plant: bool = False, managed: bool = False) -> None:
         if composed and external_plant:
             raise LaunchError("--composed and --external-plant exclude each other: the composed process runs the plant")
         self.config = str(Path(config).resolve())
@@ -118,6 +130,10 @@ class Launch:
         self.respawns: dict[str, int] = {}
         self.entries = {e.name: e for e in node_table(mode, duration, recorders=1 if record else 0)
                         if not (external_plant and e.name == "plant_simulator")}
+        #: the managed nodes (``managed: true``), driven to active by :meth:`bring_up`
+        self.managed = [name for name in self.entries if managed and name in SCHEMA["managed"].nodes]
+        for name in self.managed:
+            self.entries[name].parameters["managed"] = True
 
     def _cmd(self, name: str) -> list[str]:
         # The launcher's own values go in a second params file keyed by the node's full name: rcl lets a
@@ -149,8 +165,35 @@ class Launch:
             if Path(self.record).exists():
                 raise LaunchError(f"bag {self.record} exists already, not overwriting")
             self._spawn(RECORDER, [sys.executable, "-m", "msg_tools.cli", "bag", "record", "-o", self.record, "-a", "--timeout", "60"])
-        for name in [COMPOSED] if self.composed else self.entries:
+        names = [COMPOSED] if self.composed else list(self.entries)
+        later = [self.plant] if self.managed and self.plant in names else []  # once the managed nodes are active
+        for name in names:
+            if name not in later:
+                self._spawn(name, self._cmd(name))
+        self.bring_up(self.managed)
+        for name in later:
             self._spawn(name, self._cmd(name))
+
+    def bring_up(self, nodes: Sequence[str], timeout: float = 60.0) -> None:
+        """``configure`` then ``activate`` the managed ``nodes`` (each step on all of them at once), through
+        ``msg-tools lifecycle set`` and the nodes' lifecycle services.
+
+        Raises
+        ------
+        LaunchError
+            A node refused a transition (a refused configure: its log says why) or did not answer within ``timeout``.
+        """
+        ns = self.namespace.rstrip("/")
+        for transition in ("configure", "activate"):
+            calls = {name: subprocess.Popen([sys.executable, "-m", "msg_tools.cli", "lifecycle", "set", f"{ns}/{name}",
+                                             transition, "--timeout", f"{timeout:g}"], env=self.env,
+                                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                     for name in nodes}
+            for name, call in calls.items():
+                _, err = call.communicate(timeout=3 * timeout)
+                if call.returncode != 0:
+                    why = err.strip().splitlines()[-1] if err.strip() else f"exit {call.returncode}"
+                    raise LaunchError(f"{name} refused {transition}: {why}" + self._log_tail(name))
 
     def wait(self, timeout: float, progress: ClockProgress | None = None) -> int:
         """Supervise until the plant exits; returns the exit code of the run."""
@@ -178,6 +221,7 @@ class Launch:
                     self.respawns[name] = self.respawns.get(name, 0) + 1
                     print(f"dobc-launch: {name} died (code {code}); respawning", file=sys.stderr)
                     self._spawn(name, self._cmd(name))
+                    self.bring_up([name] if name in self.managed else [])
                     continue
                 print(f"dobc-launch: {name} died (code {code}); ending the run", file=sys.stderr)
                 return ExitCode.NODE_DIED
@@ -292,7 +336,7 @@ def _post(cmd: list[str], env: dict[str, str]) -> None:
 def command(config: str | None, mode: str, duration: float, record: str | None = None, plots: str | None = None,
             csv: str | None = None, domain_id: int | None = None, network: bool = False, respawn: bool = False,
             timeout: float | None = None, logdir: str | None = None, composed: bool = False, quiet: bool = False,
-            external_plant: bool = False) -> int:
+            external_plant: bool = False, managed: bool = False) -> int:
     """Run the node suite (``config`` None: the default scenario); print errors as one line; return the exit code."""
     try:
         if not duration > 0:
@@ -304,7 +348,7 @@ def command(config: str | None, mode: str, duration: float, record: str | None =
             tmp = tempfile.mkdtemp(prefix="dobc-bag-")
             record = str(Path(tmp) / "bag")
         launch = Launch(config, mode, duration, record, domain_id, network, respawn, logdir=logdir, composed=composed,
-                        external_plant=external_plant)
+                        external_plant=external_plant, managed=managed)
         limit = timeout if timeout is not None else 60.0 + (30.0 if mode == "lockstep" else 2.0) * duration
         code: int = ExitCode.INTERRUPTED
 
@@ -365,6 +409,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--composed", action="store_true",
                    help="run the four nodes in one process (faster; no fault isolation between them)")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar and no 'using config' line")
+    p.add_argument("--managed", action="store_true",
+                   help="controller and observer as managed (lifecycle) nodes, configured and activated by the launcher")
     p.add_argument("--external-plant", action="store_true",
                    help="start every node but the plant simulator (a robot or mujoco_robot is the plant); the run ends "
                         "at --duration of its /clock (lockstep) or of wall time (realtime)")
@@ -375,7 +421,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Console entry point."""
     a = parser().parse_args(argv)
     return command(a.config, a.mode, a.duration, a.record, a.plots, a.csv, a.domain_id, a.network, a.respawn,
-                   a.timeout, a.log_dir, a.composed, a.quiet, a.external_plant)
+                   a.timeout, a.log_dir, a.composed, a.quiet, a.external_plant, a.managed)
 
 
 if __name__ == "__main__":

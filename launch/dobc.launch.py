@@ -4,6 +4,7 @@
     ros2 launch dobc_ros dobc.launch.py config:=/path/params.yaml mode:=realtime duration:=10
     ros2 launch dobc_ros dobc.launch.py composed:=true                # the four nodes in one process
     ros2 launch dobc_ros dobc.launch.py external_plant:=true          # every node but the plant simulator
+    ros2 launch dobc_ros dobc.launch.py managed:=true                 # controller and observer as lifecycle nodes
     ros2 launch dobc_ros dobc.launch.py --show-args                   # every argument, documented
 
 It runs what ``dobc-launch`` runs: the processes, nodes and launcher
@@ -20,6 +21,14 @@ exception was raised in the launch), so the plant's own code cannot be passed
 through; ``dobc-launch`` passes it through. Ctrl-C stops every node and the
 launch exits 0 (``launch`` sets no code for SIGINT). With ``external_plant:=true``
 no process ends the run by itself: it runs until Ctrl-C, or a node exits.
+
+``managed:=true`` starts the controller and the observer as managed (lifecycle) nodes (``managed: true``,
+:mod:`dobc_ros.ros.lifecycle`), as launch_ros ``LifecycleNode`` actions; with ``autostart:=true`` (the default)
+the launch emits ``configure`` for each and ``activate`` once it has reached ``inactive`` from ``configuring``
+(a launch_ros ``ChangeState`` event on an ``OnStateTransition``, handled once: a later deactivate, cleanup or
+configure by hand is left alone). ``autostart:=false`` leaves them unconfigured for ``ros2 lifecycle set``. With
+``composed:=true`` the nodes are managed but not driven (a ``LifecycleNode`` action names one node; its process
+holds four): drive them with ``ros2 lifecycle set``; ``autostart:=true`` is then refused.
 """
 
 import contextlib
@@ -29,12 +38,17 @@ import tempfile
 import yaml
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction, RegisterEventHandler, Shutdown
+from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler, Shutdown
 from launch.event_handlers import OnProcessExit, OnShutdown
+from launch.events import matches_action
 from launch.substitutions import LaunchConfiguration
-from launch_ros.actions import Node
+from launch_ros.actions import LifecycleNode, Node
+from launch_ros.event_handlers import OnStateTransition
+from launch_ros.events.lifecycle import ChangeState
+from lifecycle_msgs.msg import Transition
 
 from dobc_ros.configs import DEFAULT_CONFIG
+from dobc_ros.core.config import SCHEMA
 from dobc_ros.exit_codes import ExitCode
 from dobc_ros.launch_table import DEFAULT_NAMESPACE, PACKAGE, parameter_overrides, processes
 
@@ -86,6 +100,12 @@ def _processes(context, *args, **kwargs):
                           external_plant=_flag(context, "external_plant"))
     except ValueError as exc:
         raise RunFailed(str(exc)) from None
+    managed, autostart = _flag(context, "managed"), _flag(context, "autostart")
+    if managed and autostart and len(table) == 1 and len(table[0].nodes) > 1:
+        raise RunFailed("autostart:=true drives one-node processes: with composed:=true give autostart:=false and "
+                        "drive the managed nodes with ros2 lifecycle set")
+    for entry in (n for p in table for n in p.nodes if managed and n.name in SCHEMA["managed"].nodes):
+        entry.parameters["managed"] = True
     # the launcher's own values, keyed by each node's full name (as dobc-launch passes them)
     fd, overrides = tempfile.mkstemp(prefix="dobc-launch-", suffix=".yaml")
     with os.fdopen(fd, "w") as fh:
@@ -94,11 +114,25 @@ def _processes(context, *args, **kwargs):
     for proc in table:
         # a one-node process is named after its node; the composed process names its four nodes itself
         name = {"name": proc.nodes[0].name} if len(proc.nodes) == 1 else {}
-        node = Node(package=PACKAGE, executable=proc.executable, namespace=namespace, output="screen",
-                    parameters=[config, overrides], **name)
+        lifecycle = bool(name) and proc.nodes[0].parameters.get("managed") is True
+        node = (LifecycleNode if lifecycle else Node)(package=PACKAGE, executable=proc.executable, namespace=namespace,
+                                                      output="screen", parameters=[config, overrides], **name)
         actions += [node, RegisterEventHandler(OnProcessExit(target_action=node,
                                                              on_exit=_on_exit(proc.executable, proc.ends_run)))]
+        if lifecycle and autostart:
+            actions += _autostart(node)
     return actions
+
+
+def _change(node, transition_id):
+    return EmitEvent(event=ChangeState(lifecycle_node_matcher=matches_action(node), transition_id=transition_id))
+
+
+def _autostart(node):
+    """configure now; activate once the node has reached inactive from configuring (once)."""
+    activate = OnStateTransition(target_lifecycle_node=node, start_state="configuring", goal_state="inactive",
+                                 entities=[_change(node, Transition.TRANSITION_ACTIVATE)], handle_once=True)
+    return [RegisterEventHandler(activate), _change(node, Transition.TRANSITION_CONFIGURE)]
 
 
 def generate_launch_description():
@@ -119,6 +153,12 @@ def generate_launch_description():
         DeclareLaunchArgument("external_plant", default_value="false", choices=["true", "false"],
                               description="run every node but the plant simulator (a robot or another simulator "
                                           "is the plant); the launch then runs until Ctrl-C"),
+        DeclareLaunchArgument("managed", default_value="false", choices=["true", "false"],
+                              description="start the controller and the observer as managed (lifecycle) nodes, "
+                                          "unconfigured (managed: true); see autostart"),
+        DeclareLaunchArgument("autostart", default_value="true", choices=["true", "false"],
+                              description="with managed:=true: configure the managed nodes, then activate them once "
+                                          "inactive; false leaves them unconfigured for ros2 lifecycle set"),
         DeclareLaunchArgument("namespace", default_value=DEFAULT_NAMESPACE, description="namespace of the nodes"),
         OpaqueFunction(function=_processes),
     ])

@@ -25,7 +25,8 @@ from dobc_ros.launch_table import NODE_NAMES, PLANT, node_table
 
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCH_FILE = ROOT / "launch" / "dobc.launch.py"
-ARGUMENTS = {"config", "mode", "duration", "composed", "external_plant", "namespace"}
+ARGUMENTS = {"config", "mode", "duration", "composed", "external_plant", "managed", "autostart", "namespace"}
+MANAGED = ("disturbance_observer", "adaptive_fuzzy_controller")
 
 
 def _calls(tree: ast.AST, name: str) -> list[ast.Call]:
@@ -56,16 +57,25 @@ def test_every_argument_is_declared_with_a_description(tree):
     used = {c.args[0].value for c in _calls(tree, "LaunchConfiguration") if isinstance(c.args[0], ast.Constant)}
     flags = {c.args[1].value for c in _calls(tree, "_flag")}
     assert used | flags == ARGUMENTS, "an argument is declared but never read, or read but never declared"
-    for flag in ("composed", "external_plant"):
+    for flag in ("composed", "external_plant", "managed", "autostart"):
         assert ast.literal_eval(_kw(declared[flag], "choices")) == ["true", "false"]
-        assert ast.literal_eval(_kw(declared[flag], "default_value")) == "false"
+        assert ast.literal_eval(_kw(declared[flag], "default_value")) == ("true" if flag == "autostart" else "false")
     assert ast.literal_eval(_kw(declared["mode"], "choices")) == ["lockstep", "realtime"]
+
+
+def _is_node_class(func: ast.expr) -> bool:
+    """``Node``, or ``(LifecycleNode if ... else Node)``: the one constructor call of the loop."""
+    if isinstance(func, ast.IfExp):
+        return {getattr(func.body, "id", None), getattr(func.orelse, "id", None)} == {"LifecycleNode", "Node"}
+    return getattr(func, "id", None) == "Node"
 
 
 def test_an_exit_handler_is_registered_on_every_node_it_starts(tree):
     nodes = [n for n in ast.walk(tree) if isinstance(n, ast.Assign) and isinstance(n.value, ast.Call)
-             and getattr(n.value.func, "id", None) == "Node"]
-    assert len(nodes) == 1 and len(_calls(tree, "Node")) == 1, "one Node(...) in the loop over the processes"
+             and _is_node_class(n.value.func)]
+    ctors = [c for c in ast.walk(tree) if isinstance(c, ast.Call) and _is_node_class(c.func)]
+    assert len(nodes) == 1 and len(ctors) == 1, "one Node(...) (or LifecycleNode) in the loop over the processes"
+    assert not _calls(tree, "LifecycleNode"), "a LifecycleNode built elsewhere would have no exit handler"
     node_var = nodes[0].targets[0].id
     handlers = [c for c in _calls(tree, "OnProcessExit") if isinstance(_kw(c, "target_action"), ast.Name)
                 and _kw(c, "target_action").id == node_var]
@@ -101,11 +111,16 @@ class _LaunchConfiguration(_Recorded):
 
 def _load_with_stand_ins(monkeypatch) -> types.ModuleType:
     mods = {name: types.ModuleType(name) for name in (
-        "launch", "launch.actions", "launch.event_handlers", "launch.substitutions", "launch_ros", "launch_ros.actions",
+        "launch", "launch.actions", "launch.event_handlers", "launch.events", "launch.substitutions", "launch_ros",
+        "launch_ros.actions", "launch_ros.event_handlers", "launch_ros.events", "launch_ros.events.lifecycle",
         "ament_index_python", "ament_index_python.packages")}
     mods["launch"].LaunchDescription = lambda entities: list(entities)
-    for cls in ("DeclareLaunchArgument", "OpaqueFunction", "RegisterEventHandler", "Shutdown"):
+    for cls in ("DeclareLaunchArgument", "EmitEvent", "OpaqueFunction", "RegisterEventHandler", "Shutdown"):
         setattr(mods["launch.actions"], cls, type(cls, (_Recorded,), {}))
+    mods["launch.events"].matches_action = lambda action: ("matches", action)
+    mods["launch_ros.actions"].LifecycleNode = type("LifecycleNode", (_Recorded,), {})
+    mods["launch_ros.event_handlers"].OnStateTransition = type("OnStateTransition", (_Recorded,), {})
+    mods["launch_ros.events.lifecycle"].ChangeState = type("ChangeState", (_Recorded,), {})
     for cls in ("OnProcessExit", "OnShutdown"):
         setattr(mods["launch.event_handlers"], cls, type(cls, (_Recorded,), {}))
     mods["launch.substitutions"].LaunchConfiguration = _LaunchConfiguration
@@ -137,7 +152,7 @@ def _run(monkeypatch, **overrides):
 
 
 def _nodes_and_handlers(actions):
-    nodes = [a for a in actions if type(a).__name__ == "Node"]
+    nodes = [a for a in actions if type(a).__name__ in ("Node", "LifecycleNode")]
     handlers = {id(h.args[0].kwargs["target_action"]): h.args[0].kwargs["on_exit"] for h in actions
                 if type(h).__name__ == "RegisterEventHandler" and type(h.args[0]).__name__ == "OnProcessExit"}
     return nodes, handlers
@@ -195,7 +210,7 @@ def test_external_plant_starts_every_node_but_the_plant(monkeypatch):
 
 
 @pytest.mark.parametrize("bad", [{"composed": "true", "external_plant": "true"}, {"composed": "yes"},
-                                 {"duration": "five"}])
+                                 {"duration": "five"}, {"managed": "1"}, {"managed": "true", "autostart": "maybe"}])
 def test_bad_arguments_end_the_launch_with_an_error(monkeypatch, bad):
     with pytest.raises(RuntimeError):
         _run(monkeypatch, **bad)
@@ -232,6 +247,73 @@ def test_the_overrides_file_is_removed_at_shutdown(monkeypatch):
     on_shutdown(None, context)  # a second Shutdown event is harmless
 
 
+def _emitted(action) -> tuple[object, int]:
+    """The (matched node, transition id) of an ``EmitEvent(ChangeState(...))`` stand-in."""
+    assert type(action).__name__ == "EmitEvent"
+    event = action.kwargs["event"]
+    assert type(event).__name__ == "ChangeState"
+    return event.kwargs["lifecycle_node_matcher"][1], event.kwargs["transition_id"]
+
+
+def test_managed_starts_the_controller_and_observer_as_lifecycle_nodes_and_autostarts_them(monkeypatch, tmp_path):
+    from lifecycle_msgs.msg import Transition
+
+    from dobc_ros.launcher import Launch
+
+    _, _, actions, _ = _run(monkeypatch, managed="true", duration="5", config=str(tmp_path / "p.yaml"))
+    nodes, handlers = _nodes_and_handlers(actions)
+    assert {n.kwargs["name"]: type(n).__name__ for n in nodes} == {
+        "plant_simulator": "Node", "reference_generator": "Node",
+        "disturbance_observer": "LifecycleNode", "adaptive_fuzzy_controller": "LifecycleNode"}
+    assert set(handlers) == {id(n) for n in nodes}  # the exit handlers stay on every node
+    doc = _overrides(nodes[0])
+    assert [n for n in NODE_NAMES if doc[f"/dobc/{n}"]["ros__parameters"].get("managed") is True] == list(MANAGED)
+    # dobc-launch --managed gives the same parameters
+    launcher = Launch(str(tmp_path / "p.yaml"), "lockstep", 5.0, managed=True)
+    assert {f"/dobc/{n}": {"ros__parameters": e.parameters} for n, e in launcher.entries.items()} == doc
+    lifecycle = [n for n in nodes if type(n).__name__ == "LifecycleNode"]
+    configures = [_emitted(a) for a in actions if type(a).__name__ == "EmitEvent"]
+    assert configures == [(n, Transition.TRANSITION_CONFIGURE) for n in lifecycle]
+    on_inactive = [a.args[0] for a in actions if type(a).__name__ == "RegisterEventHandler"
+                   and type(a.args[0]).__name__ == "OnStateTransition"]
+    assert [h.kwargs["target_lifecycle_node"] for h in on_inactive] == lifecycle
+    for h in on_inactive:  # activate after configure only (not after a deactivate), and only once
+        assert (h.kwargs["start_state"], h.kwargs["goal_state"], h.kwargs["handle_once"]) == ("configuring", "inactive", True)
+        assert [_emitted(e) for e in h.kwargs["entities"]] == [(h.kwargs["target_lifecycle_node"], Transition.TRANSITION_ACTIVATE)]
+    # each configure comes after its node (whose action registers the ChangeState handler) and its activate handler
+    for node in lifecycle:
+        emit = next(i for i, a in enumerate(actions) if type(a).__name__ == "EmitEvent" and _emitted(a)[0] is node)
+        assert actions.index(node) < emit and any(
+            type(a).__name__ == "RegisterEventHandler" and a.args[0].kwargs.get("target_lifecycle_node") is node
+            for a in actions[:emit])
+
+
+def test_managed_without_autostart_only_sets_the_parameter(monkeypatch):
+    _, _, actions, _ = _run(monkeypatch, managed="true", autostart="false")
+    nodes, _ = _nodes_and_handlers(actions)
+    assert sum(type(n).__name__ == "LifecycleNode" for n in nodes) == 2
+    assert not [a for a in actions if type(a).__name__ == "EmitEvent"]
+    assert not [a for a in actions if type(a).__name__ == "RegisterEventHandler" and type(a.args[0]).__name__ == "OnStateTransition"]
+
+
+def test_managed_composed_sets_the_parameter_and_refuses_autostart(monkeypatch):
+    with pytest.raises(RuntimeError, match="autostart:=true drives one-node processes"):  # the file's RunFailed
+        _run(monkeypatch, managed="true", composed="true")
+    _, _, actions, _ = _run(monkeypatch, managed="true", composed="true", autostart="false")
+    nodes, _ = _nodes_and_handlers(actions)
+    assert [type(n).__name__ for n in nodes] == ["Node"]
+    doc = _overrides(nodes[0])
+    assert [n for n in NODE_NAMES if doc[f"/dobc/{n}"]["ros__parameters"].get("managed")] == list(MANAGED)
+
+
+def test_unmanaged_is_unchanged(monkeypatch):
+    _, _, actions, _ = _run(monkeypatch, autostart="true")
+    nodes, _ = _nodes_and_handlers(actions)
+    assert all(type(n).__name__ == "Node" for n in nodes)
+    assert not any("managed" in p["ros__parameters"] for p in _overrides(nodes[0]).values())
+    assert not [a for a in actions if type(a).__name__ == "EmitEvent"]
+
+
 def test_node_table_is_what_the_plant_needs():
     """The table itself, written out (not recomputed): lockstep waits for 3 subscribers plus the recorders."""
     plant, *others = node_table("lockstep", 2.5, recorders=1)
@@ -263,7 +345,8 @@ def test_real_launch_api_loads_the_description(tmp_path, monkeypatch):
     assert args["config"].default_value[0].text == str(tmp_path / "share" / "dobc_ros" / "config" / "paper_sec5_working.yaml")
     context = LaunchContext()
     context.launch_configurations.update({"config": "/tmp/x.yaml", "mode": "lockstep", "duration": "1",
-                                          "composed": "false", "external_plant": "false", "namespace": "/dobc"})
+                                          "composed": "false", "external_plant": "false", "managed": "false",
+                                          "autostart": "true", "namespace": "/dobc"})
     (opaque,) = [e for e in description.entities if type(e).__name__ == "OpaqueFunction"]
     actions = opaque.execute(context)
     nodes = [a for a in actions if type(a).__name__ == "Node"]
