@@ -63,6 +63,21 @@ def to_msg(msg: Any, values: Array, labels: Sequence[str], stamp_ns: int) -> Any
     return msg
 
 
+def check_values(values: Array) -> None:
+    """Refuse non-finite values and values above :data:`MAGNITUDE_LIMIT` in magnitude (shape (k,)).
+
+    Raises
+    ------
+    MessageError
+        ``non-finite value`` or ``absurd magnitude``.
+    """
+    peak = float(np.max(np.abs(values))) if values.size else 0.0
+    if not peak <= MAGNITUDE_LIMIT:  # NaN compares false: one reduction for both checks
+        if not np.all(np.isfinite(values)):
+            raise MessageError("non-finite value")
+        raise MessageError(f"absurd magnitude: {peak:.3g} > {MAGNITUDE_LIMIT:g}")
+
+
 def from_msg(msg: Any, labels: Sequence[str]) -> tuple[int, Array]:
     """Check and unpack a JointState: returns ``(stamp_ns, values)``.
 
@@ -83,10 +98,7 @@ def from_msg(msg: Any, labels: Sequence[str]) -> tuple[int, Array]:
         if not names:
             raise MessageError("missing labels")
         raise MessageError(f"labels do not match: got {names[:4]}..., expected {list(labels)[:4]}...")
-    if not np.all(np.isfinite(values)):
-        raise MessageError("non-finite value")
-    if np.any(np.abs(values) > MAGNITUDE_LIMIT):
-        raise MessageError(f"absurd magnitude: {float(np.max(np.abs(values))):.3g} > {MAGNITUDE_LIMIT:g}")
+    check_values(values)
     if not 0 <= int(msg.header.stamp.nanosec) < 1_000_000_000:
         raise MessageError(f"malformed stamp: nanosec {int(msg.header.stamp.nanosec)} is not < 1e9")
     return stamp_to_ns(msg.header.stamp), values
