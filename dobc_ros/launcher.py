@@ -166,7 +166,8 @@ class Launch:
                 raise LaunchError(f"bag {self.record} exists already, not overwriting")
             self._spawn(RECORDER, [sys.executable, "-m", "msg_tools.cli", "bag", "record", "-o", self.record, "-a", "--timeout", "60"])
         names = [COMPOSED] if self.composed else list(self.entries)
-        later = [self.plant] if self.managed and self.plant in names else []  # once the managed nodes are active
+        # the plant's own process once the managed nodes are active (the composed process holds them all: at once)
+        later = [self.plant] if self.managed and not self.composed and self.plant in names else []
         for name in names:
             if name not in later:
                 self._spawn(name, self._cmd(name))
@@ -193,7 +194,8 @@ class Launch:
                 _, err = call.communicate(timeout=3 * timeout)
                 if call.returncode != 0:
                     why = err.strip().splitlines()[-1] if err.strip() else f"exit {call.returncode}"
-                    raise LaunchError(f"{name} refused {transition}: {why}" + self._log_tail(name))
+                    raise LaunchError(f"{name} refused {transition}: {why}"
+                                      + self._log_tail(COMPOSED if self.composed else name))
 
     def wait(self, timeout: float, progress: ClockProgress | None = None) -> int:
         """Supervise until the plant exits; returns the exit code of the run."""
