@@ -33,11 +33,12 @@ Two decisions, and why:
   7.1 and 9.1 alike; :class:`dobc_ros.ros.parameters.NodeParameters` reads the same). The parameter itself is
   declared, read-only, with the others at ``configure`` (unmanaged: at start).
 
-Only APIs that rclpy 7.1 (Jazzy) and 9.1 (Kilted) both have are used. One difference a client must respect:
-rclpy 7.1 raises inside the node's service callback for a ``change_state`` request whose transition *id* is not
-valid from the current state (9.1 answers ``success: false``); a request carrying the transition's *label* is
-answered ``success: false`` by both. ``msg-tools lifecycle set`` and ``ros2 lifecycle set`` send the label of an
-available transition.
+Only APIs that rclpy 7.1 (Jazzy) and 9.1 (Kilted) both have are used. One difference is guarded here: for a
+``change_state`` request whose transition *id* (without a label) is not valid from the current state, rclpy 7.1
+raises ``RCLError`` inside the service callback, which ended the node's process (exit 70, checked on 7.1.6);
+rclpy 9.1 answers ``success: false``. :meth:`ManagedNode.start_lifecycle` wraps the ``change_state`` callback so
+that both answer ``success: false`` and the node goes on. (``msg-tools lifecycle set`` and ``ros2 lifecycle set``
+send the label of an available transition anyway.)
 """
 
 from __future__ import annotations
@@ -49,6 +50,7 @@ from typing import Any
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.lifecycle import LifecycleNodeMixin, LifecycleState, TransitionCallbackReturn
 
 from dobc_ros.core.config import SCHEMA
@@ -133,10 +135,26 @@ class ManagedNode(LifecycleNodeMixin):
         if not managed_requested(node, node.role):
             return False
         LifecycleNodeMixin.__init__(self)
+        service = node._service_change_state
+        service.callback = self._refusing_invalid(service.callback)
         self.managed, self.active = True, False
         self.ignored: dict[str, int] = {}
         self.made: Made | None = None
         return True
+
+    def _refusing_invalid(self, change_state: Any) -> Any:
+        """``change_state`` answering ``success: false`` (logged) where rclpy 7.1 raises (see the module docstring)."""
+        node: Any = self
+
+        def guarded(request: Any, response: Any) -> Any:
+            try:
+                return change_state(request, response)
+            except _rclpy.RCLError as exc:
+                node.get_logger().error(f"change_state refused: transition id {request.transition.id}: {exc}")
+                response.success = False
+                return response
+
+        return guarded
 
     def ignores(self, topic: str) -> bool:
         """True (and counted) for an input that arrives while the node is not active."""
