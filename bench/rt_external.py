@@ -21,6 +21,8 @@ subscribes to ``state`` and ``command`` and reports:
   config (:func:`dobc_ros.core.build.build_reference`, t = stamp - t0), against ``dobc-sim --mode sampled``
   on the same config (:func:`dobc_ros.core.simulate.simulate`); ``rms_ratio`` is the larger of the two
   outputs' ratios;
+* the CPU time [s] of the run: dobc-launch and every node process (``wait4``'s rusage; start-up included), a
+  figure the machine's load moves much less than the timings, to compare variants;
 * the load average (1 min) before and after each run, and the exit code.
 
 Both subscriptions are raw (no deserialisation in the observer: the stamp is read from the CDR bytes) with a
@@ -184,13 +186,19 @@ def run_once(obs: Observer, config: Path, duration: float, domain_id: int, compo
     set_fifo(int(env_extra.get("chrt", "0")))
     load0 = os.getloadavg()[0]
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+    cpu = float("nan")
     try:
         start = time.monotonic()
         end = start + duration + 90.0
-        while proc.poll() is None and time.monotonic() < end:
+        while proc.returncode is None and time.monotonic() < end:
             obs.spin(0.05 if during else 0.2)
             if during:
                 during(time.monotonic() - start)
+            # reaped here (not by poll) for the CPU time of dobc-launch and every node process it waited for
+            pid, status, usage = os.wait4(proc.pid, os.WNOHANG)
+            if pid:
+                proc.returncode = os.waitstatus_to_exitcode(status)
+                cpu = usage.ru_utime + usage.ru_stime
         obs.spin(0.3)  # the last messages in flight
     finally:
         if proc.poll() is None:
@@ -202,7 +210,7 @@ def run_once(obs: Observer, config: Path, duration: float, domain_id: int, compo
                 proc.wait()
     set_fifo(0)
     out = proc.stdout.read().decode(errors="replace") if proc.stdout else ""
-    return dict(code=proc.returncode, load=[load0, os.getloadavg()[0]], tail=out[-400:])
+    return dict(code=proc.returncode, load=[load0, os.getloadavg()[0]], cpu_s=cpu, tail=out[-400:])
 
 
 def summary(rows: list[dict[str, Any]]) -> dict[str, list[float]]:
@@ -212,7 +220,8 @@ def summary(rows: list[dict[str, Any]]) -> dict[str, list[float]]:
         return [min(vals), statistics.median(vals), max(vals)] if vals else [float("nan")] * 3
     return {"ticks_seen": mmm([r["ticks_seen"] for r in rows]), "answered": mmm([r["answered"] for r in rows]),
             "p50_ms": mmm([r["latency_ms"]["p50"] for r in rows]), "p99_ms": mmm([r["latency_ms"]["p99"] for r in rows]),
-            "rms_ratio": mmm([r["rms_ratio"] for r in rows]), "load": mmm([x for r in rows for x in r["load"]])}
+            "rms_ratio": mmm([r["rms_ratio"] for r in rows]), "cpu_s": mmm([r["cpu_s"] for r in rows]),
+            "load": mmm([x for r in rows for x in r["load"]])}
 
 
 def parse_variant(spec: str) -> tuple[str, dict[str, str]]:
@@ -270,15 +279,16 @@ def main(argv: list[str] | None = None) -> int:
                                   f"answered {100 * r['answered']:.2f} %, latency p50/p99/max {lat['p50']:.3f}/{lat['p99']:.3f}/"
                                   f"{lat['max']:.3f} ms (publish to publish p50/p99 {r['publish_latency_ms']['p50']:.3f}/"
                                   f"{r['publish_latency_ms']['p99']:.3f} ms), first sample seen {r['first_k']}, "
-                                  f"lost by the observer {r.get('observer_lost')}, RMS ratio {r['rms_ratio']:.3f}, load {r['load'][0]:.1f}-{r['load'][1]:.1f}",
+                                  f"lost by the observer {r.get('observer_lost')}, RMS ratio {r['rms_ratio']:.3f}, CPU {r['cpu_s']:.1f} s, "
+                                  f"load {r['load'][0]:.1f}-{r['load'][1]:.1f}",
                                   flush=True)
                             if r["code"] != 0:
                                 print("  tail:", r["tail"].replace("\n", " | ")[-300:], flush=True)
     finally:
         obs.close()
     print("\n| variant, layout, rate [Hz] | runs (exit 0) | ticks seen [%] min / med / max | answered [%] | "
-          "p50 [ms] | p99 [ms] | RMS / sampled RMS | load avg (1 min) min / med / max |")
-    print("|---|---|---|---|---|---|---|---|")
+          "p50 [ms] | p99 [ms] | RMS / sampled RMS | CPU [s] per run | load avg (1 min) min / med / max |")
+    print("|---|---|---|---|---|---|---|---|---|")
     table = {}
     for key, rows in results.items():
         s = table[key] = summary(rows)
@@ -286,7 +296,7 @@ def main(argv: list[str] | None = None) -> int:
         def f(v: list[float], scale: float = 1.0, d: int = 2) -> str:
             return " / ".join(f"{scale * x:.{d}f}" for x in v)
         print(f"| {key} | {len(rows)} ({sum(r['code'] == 0 for r in rows)}) | {f(s['ticks_seen'], 100)} | {f(s['answered'], 100)} | "
-              f"{f(s['p50_ms'], d=3)} | {f(s['p99_ms'], d=3)} | {f(s['rms_ratio'], d=3)} | {f(s['load'], d=1)} |")
+              f"{f(s['p50_ms'], d=3)} | {f(s['p99_ms'], d=3)} | {f(s['rms_ratio'], d=3)} | {f(s['cpu_s'], d=1)} | {f(s['load'], d=1)} |")
     if a.json:
         for rows in results.values():
             for r in rows:

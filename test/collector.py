@@ -12,6 +12,7 @@ import time
 import numpy as np
 import rclpy
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 from dobc_ros.core.records import write_csv
@@ -28,18 +29,25 @@ def main() -> int:
     got: dict[str, dict[int, list[float]]] = {t: {} for t in TOPICS}
     # keep-all: a collector slowed down by a loaded machine never loses a sample it has not taken yet
     qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_ALL, depth=1000)
+    # raw: a take costs a few us, so the collector keeps up with any lockstep rate (the reader's queue is bounded
+    # too); the messages are deserialised by rclpy after the run
+    raws: dict[str, list[bytes]] = {t: [] for t in TOPICS}
     for t in TOPICS:
-        node.create_subscription(JointState, t, lambda m, t=t: got[t].__setitem__(stamp_to_ns(m.header.stamp), list(m.position)), qos)
+        node.create_subscription(JointState, t, raws[t].append, qos, raw=True)
     print("collector ready", flush=True)
     end = time.monotonic() + seconds
     last_change, last_count = time.monotonic(), 0
     while time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.05)
-        c = len(got["applied_input"])
+        c = len(raws["applied_input"])
         if c != last_count:
             last_change, last_count = time.monotonic(), c
         elif c and time.monotonic() - last_change > 1.5:
             break
+    for t, msgs in raws.items():
+        for raw in msgs:
+            m = deserialize_message(raw, JointState)
+            got[t][stamp_to_ns(m.header.stamp)] = list(m.position)
     stamps = sorted(set.intersection(*(set(v) for v in got.values())))
     print({t: (len(v), min(v) if v else None) for t, v in got.items()}, flush=True)
     rows = []

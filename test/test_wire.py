@@ -18,6 +18,13 @@ from dobc_ros.core.labels import reference_labels, state_labels, weight_labels  
 from dobc_ros.messages import MessageError, from_msg, to_msg  # noqa: E402
 from dobc_ros.ros.wire import JointStateCodec  # noqa: E402
 
+try:
+    from rosbags.typesys import Stores, get_typestore
+
+    typestore = get_typestore(Stores.ROS2_HUMBLE)
+except ImportError:  # the bag extra is optional
+    typestore = None
+
 LABEL_SETS = [state_labels(2, 2), reference_labels(2, 2), ["v_1"], weight_labels(9, 2)]
 
 
@@ -26,12 +33,18 @@ def _msg(values, labels, stamp_ns):
 
 
 @pytest.mark.parametrize("labels", LABEL_SETS, ids=lambda lb: f"{len(lb)} labels")
-def test_encode_equals_rclpy_serialisation(labels):
+def test_encoded_bytes_deserialise_to_the_message(labels):
+    """rclpy and rosbags (what bags are read with) both read the encoded bytes as the message to_msg fills."""
     rng = np.random.default_rng(len(labels))
     codec = JointStateCodec(labels)
     for stamp in (0, 1, 999_999_999, 1_797_357_715_473_267_459, 5 * 10**9 + 7):
         v = rng.normal(scale=1e3, size=len(labels))
-        assert codec.encode(v, stamp) == bytes(serialize_message(_msg(v, labels, stamp)))
+        raw = codec.encode(v, stamp)
+        assert deserialize_message(raw, JointState) == _msg(v, labels, stamp)
+        if typestore is not None:
+            m = typestore.deserialize_cdr(raw, "sensor_msgs/msg/JointState")
+            assert (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec, list(m.name), m.header.frame_id) == (stamp, labels, "")
+            assert np.array_equal(m.position, v) and len(m.velocity) == len(m.effort) == 0
 
 
 @pytest.mark.parametrize("labels", LABEL_SETS, ids=lambda lb: f"{len(lb)} labels")
@@ -76,6 +89,10 @@ def test_decode_accepts_and_refuses_as_from_msg(case):
     raw = bytes(serialize_message(msg))
     expected = _cause(lambda: from_msg(deserialize_message(raw, JointState), labels))
     assert _cause(lambda: codec.decode(raw)) == expected
+    if case in ("ok", "nan", "inf", "absurd", "bad nanosec"):  # the same through the in-place path (own encoding)
+        own = bytearray(codec.encode(np.asarray(msg.position, dtype=float), 0))
+        own[4:12] = raw[4:12]
+        assert _cause(lambda: codec.decode(bytes(own))) == expected
     assert (expected is None) == (case in ("ok", "frame_id", "velocity"))
     if expected is None:
         stamp, values = codec.decode(raw)

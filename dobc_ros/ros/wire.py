@@ -1,8 +1,8 @@
 """JointState on the wire without per-message conversion: a serialised template per label set (issue 15).
 
 Every loop message of one topic has the same labels, an empty ``frame_id`` and empty ``velocity`` /
-``effort``: only the stamp and the ``position`` values change. :class:`JointStateCodec` serialises one such
-message once (``rclpy.serialization``, so the bytes are what the middleware would produce) and then
+``effort``: only the stamp and the ``position`` values change. :class:`JointStateCodec` writes one such
+message in CDR once (:func:`cdr_template`; rclpy deserialises it to the same message, tested) and then
 
 * :meth:`~JointStateCodec.encode` writes the stamp and the values into a copy of those bytes (no Python
   message object, no Python-to-C conversion of the label strings, no serialisation), for
@@ -25,14 +25,41 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
-from dobc_ros.messages import Array, MessageError, check_values, from_msg, to_msg
+from dobc_ros.messages import Array, MessageError, check_values, from_msg
 
-#: a value no real sample has: marks where ``position`` starts in the template
-_SENTINEL = -1.2345678901234567e-300
 _STAMP = struct.Struct("<iI")
+
+
+def _align(buf: bytearray, n: int) -> None:
+    """Zero padding up to a multiple of ``n`` bytes, counted after the 4-byte encapsulation header (CDR)."""
+    buf += bytes(-(len(buf) - 4) % n)
+
+
+def cdr_template(labels: Sequence[str]) -> tuple[bytes, int]:
+    """A little-endian CDR JointState with ``labels``, zero values, stamp 0, empty frame_id, velocity and effort
+    (padding zeroed), and the byte offset of ``position[0]``.
+
+    Written here rather than taken from ``rclpy.serialization.serialize_message``, whose buffer carries
+    uninitialised padding and trailing bytes (rosbags refuses such a message: "CDR message size mismatch").
+    """
+    buf = bytearray(b"\x00\x01\x00\x00")  # CDR_LE, no options
+    buf += _STAMP.pack(0, 0)
+    buf += struct.pack("<I", 1) + b"\x00"  # frame_id ""
+    _align(buf, 4)
+    buf += struct.pack("<I", len(labels))
+    for name in labels:
+        data = name.encode() + b"\x00"
+        buf += struct.pack("<I", len(data)) + data
+        _align(buf, 4)
+    buf += struct.pack("<I", len(labels))
+    _align(buf, 8)
+    at = len(buf)
+    buf += bytes(8 * len(labels))
+    buf += struct.pack("<II", 0, 0)  # velocity, effort: empty
+    return bytes(buf), at
 
 
 class JointStateCodec:
@@ -46,16 +73,10 @@ class JointStateCodec:
 
     def __init__(self, labels: Sequence[str]) -> None:
         self.labels = list(labels)
+        self.template, self.values_at = cdr_template(self.labels)
         k = len(self.labels)
-        self.template = bytes(serialize_message(to_msg(JointState(), np.full(k, _SENTINEL), self.labels, 0)))
-        mark = struct.pack("<d", _SENTINEL)
-        at = self.template.find(mark)
-        if at < 0 or self.template[:2] != b"\x00\x01" or self.template[at:at + 8 * k] != mark * k:
-            raise RuntimeError("unexpected JointState serialisation (not little-endian CDR)")
-        #: byte offset of position[0]; the stamp is at 4..12
-        self.values_at = at
-        self._end = at + 8 * k
-        self._fixed_head = self.template[12:at]  # frame_id, names, position length (and padding)
+        self._end = self.values_at + 8 * k
+        self._fixed_head = self.template[12:self.values_at]  # frame_id, names, position length (and padding)
         self._fixed_tail = self.template[self._end:]  # empty velocity and effort
 
     def encode(self, values: Array, stamp_ns: int) -> bytes:
