@@ -94,7 +94,7 @@ SCHEMA: dict[str, ParamSpec] = {s.name: s for s in [
     _spec("initial_disturbance_estimate", "double_array", [0.0, 0.1], "Dhat(0), length m; zhat(0) = Dhat(0) - K x_n(0).", (OBSERVER,), True),
     _spec("observer_drive", "string", "virtual_control", "virtual_control: eq. (46), driven by u_r (Section 5); plant_input: eq. (16), driven by G(x) v (Section 3).", (OBSERVER,), True, choices=DRIVES),
     # controller
-    _spec("scheme", "string", "section5", "section5: eqs. (41), (48), (51); section4: eqs. (30), (31), (34), needs invertible G; computed_torque: baseline v = G^T (G G^T + delta I)^-1 (-F + tau), no observer, no fuzzy system, same k, gamma, delta and saturation.", (CONTROLLER,), True, choices=SCHEMES),
+    _spec("scheme", "string", "section5", "section5: eqs. (41), (48), (51); section4: eqs. (30), (31), (34), needs invertible G; computed_torque: baseline v = G^T (G G^T + delta I)^-1 (-F + tau), no observer, no fuzzy system, same k, gamma, delta and saturation; pd (n = 2): baseline v = M0 (Kp e + Kd e') with Kp = k_0 gamma, Kd = k_0 + gamma and M0 = G(x_0)^-1 (eq. (41) inverse) of the model at the first state, nothing else.", (CONTROLLER,), True, choices=SCHEMES),
     _spec("k", "double_array", [200.0], "[k_0, ..., k_{n-2}] of e_s, eq. (28), length n-1; the polynomial must be Hurwitz.", (CONTROLLER,)),
     _spec("gamma", "double", 50.0, "gamma of tau, eq. (31). Theorem 2: gamma > 0.5.", (CONTROLLER,), low=0.5, strict_low=True, high=1e6, why="Theorem 2, eq. (39)"),
     _spec("beta", "double", 0.002, "beta (sigma-modification) of the adaptive law, eq. (34)/(51), > 0.", (CONTROLLER,), low=0.0, strict_low=True, high=1e6, why="eq. (34)/(51)"),

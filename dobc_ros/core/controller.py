@@ -17,6 +17,12 @@ known model only, ``u_r = -F + tau`` and the eq. (41) inverse, i.e. Section 5 wi
 dynamics are the adaptive scheme's: for ``n = 2``,
 ``e'' + (k_0 + gamma) e' + k_0 gamma e = 0``, a PD on ``e`` with
 ``Kp = k_0 gamma`` and ``Kd = k_0 + gamma`` plus the model terms.
+
+Baseline ``pd`` (not in the paper, ``n = 2``): that PD alone, ``v = M_0 (Kp e + Kd e')`` with
+``Kp e + Kd e' = gamma e_s + ebar_s`` (= ``tau - y_d''``) and the constant decoupling matrix
+``M_0 = G(x_0)^-1`` of the model at the first state (the eq. (41) inverse of ``G(x_0)``): no feedforward,
+no model terms after the first sample, no observer, no fuzzy system; the nominal error poles of the other
+schemes at ``x_0`` only.
 """
 
 from __future__ import annotations
@@ -35,7 +41,9 @@ from .plants import Plant
 
 Array = NDArray[np.float64]
 
-SCHEMES = ("section5", "section4", "computed_torque")
+SCHEMES = ("section5", "section4", "computed_torque", "pd")
+#: the baselines: neither ``Dhat`` nor ``W`` enters them, whatever ``use_observer`` and ``use_fuzzy`` say
+BASELINES = ("computed_torque", "pd")
 
 #: condition number above which the Section 4 controller treats G(x) as singular
 SINGULAR_CONDITION = 1e12
@@ -247,9 +255,9 @@ class AdaptiveFuzzyController:
         Initial weights.
     period : float
         Control period ``T`` [s] for :meth:`update_weights`.
-    scheme : {"section5", "section4", "computed_torque"}
-        ``computed_torque`` ignores ``Dhat`` and ``W`` whatever ``use_observer``
-        and ``use_fuzzy`` say.
+    scheme : {"section5", "section4", "computed_torque", "pd"}
+        The baselines ``computed_torque`` and ``pd`` ignore ``Dhat`` and ``W`` whatever
+        ``use_observer`` and ``use_fuzzy`` say.
     use_observer, use_fuzzy : bool
         Ablations: ``False`` forces ``Dhat = 0`` / ``W = 0`` with no adaptation.
     """
@@ -267,6 +275,7 @@ class AdaptiveFuzzyController:
         self.use_observer = use_observer
         self.use_fuzzy = use_fuzzy
         self.W = np.asarray(W0, dtype=float).reshape(fuzzy.n_rules, self.m).copy()
+        self._pd_G: Array | None = None  # the pd baseline's G(x_0), from its first call
         if not self.fuzzy_active:
             self.W[:] = 0.0
         self.set_gains(gains)
@@ -274,12 +283,12 @@ class AdaptiveFuzzyController:
     @property
     def observer_active(self) -> bool:
         """Whether ``Dhat`` enters the law: ``use_observer`` and not the ``computed_torque`` baseline."""
-        return self.use_observer and self.scheme != "computed_torque"
+        return self.use_observer and self.scheme not in BASELINES
 
     @property
     def fuzzy_active(self) -> bool:
         """Whether ``W^T phi`` enters the law and ``W`` adapts: ``use_fuzzy`` and not ``computed_torque``."""
-        return self.use_fuzzy and self.scheme != "computed_torque"
+        return self.use_fuzzy and self.scheme not in BASELINES
 
     def set_gains(self, gains: ControllerGains) -> None:
         """Install new gains; they apply from the next call on. ``W`` is kept.
@@ -315,6 +324,11 @@ class AdaptiveFuzzyController:
         g = self.gains
         sig = error_signals(x, Yd, g.k, g.gamma, self.n, self.m)
         phi = self.fuzzy.basis(x)
+        if self.scheme == "pd":  # Kp e + Kd e' through the model's G(x_0) only (module docstring)
+            if self._pd_G is None:
+                self._pd_G = np.asarray(self.plant.G(x), dtype=float)
+            pd = g.gamma * sig.es + sig.es_bar
+            return ControlOutput(ur=pd, v=regularised_solve(self._pd_G, g.delta, pd, self._delta_I), signals=sig, phi=phi)
         ur = sig.tau - self.plant.F(x)  # = -F + tau, eq. (48), bit for bit
         if self.fuzzy_active:
             ur -= W.T @ phi
