@@ -26,7 +26,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from _common import CONFIG, ROOT, header
 
 
 def children_cpu() -> float:
@@ -51,7 +51,7 @@ def one_run(tree: Path, config: Path, duration: float, composed: bool, domain_id
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--tree", action="append", type=Path, help="source tree (repeatable; default: this one)")
-    ap.add_argument("--config", type=Path, default=ROOT / "config" / "paper_sec5_working.yaml")
+    ap.add_argument("--config", type=Path, default=CONFIG)
     ap.add_argument("--short", type=float, default=1.0, help="simulated seconds of the short run")
     ap.add_argument("--long", type=float, default=5.0, help="simulated seconds of the long run")
     ap.add_argument("--repeats", type=int, default=3)
@@ -67,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
         rate = float(section.get("ros__parameters", {}).get("control_rate", rate))
     steps = (a.long - a.short) * rate
     runs = []
-    print(f"# load average {os.getloadavg()}", flush=True)
+    header("lockstep CPU time per step (getrusage of the launcher and its nodes)")
     for rep in range(a.repeats):
         for layout in a.layouts:
             for tree in trees:
