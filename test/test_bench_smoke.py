@@ -92,3 +92,9 @@ def test_faults_rate_judges_against_80_percent(tmp_path, storm, flood, ok):
     assert p.returncode == (0 if ok else 1), p.stdout + p.stderr
     assert f"| storm | {storm:.0%} |" in p.stdout and f"| flood /fi_plant/command | {flood:.0%} |" in p.stdout
     assert ("below 80%" in p.stderr) != ok
+
+
+@pytest.mark.timeout(300)
+def test_lockstep_cpu_smoke():
+    out = _run("lockstep_cpu.py", "--repeats", "1", "--short", "0.1", "--long", "0.3", "--domain-id", DOMAIN)
+    assert "| processes |" in out and "| composed |" in out, out
