@@ -32,6 +32,8 @@ from dobc_ros.ros.topics import LOOP_QOS, TOPIC_COMMAND, TOPIC_DISTURBANCE, TOPI
 from dobc_ros.sync import BACKLOG_PERIODS, Input, Joined, Outcome
 
 GAIN_PARAMS = ("k", "gamma", "beta", "adaptation_gain", "delta")
+#: published every sample; the others (monitor topics) only while they have a subscriber
+LOOP_OUTPUTS = (TOPIC_COMMAND, TOPIC_VIRTUAL)
 #: the inputs besides the state: the reference is held when stale; D̂ is dropped when stale (D̂ = 0 is used)
 INPUTS = (Input(TOPIC_REFERENCE, hold=True, age_name="reference"), Input(TOPIC_DISTURBANCE, required=False, age_name="dhat"))
 #: why a stale or missing input degrades the command (/diagnostics message, WARN)
@@ -54,16 +56,16 @@ class AdaptiveFuzzyControllerNode(DobcNode):
         self.pubs = {name: self.create_publisher(JointState, name, LOOP_QOS)
                      for name in (TOPIC_COMMAND, TOPIC_VIRTUAL, TOPIC_ERROR, TOPIC_WEIGHTS)}
         for topic in (TOPIC_STATE, TOPIC_REFERENCE, TOPIC_DISTURBANCE):
-            self.create_subscription(JointState, topic, lambda msg, tp=topic: self.on_input(tp, msg), LOOP_QOS)
+            self.create_subscription(JointState, topic, lambda msg, tp=topic: self.on_input(tp, msg), LOOP_QOS, raw=True)
         self.sync = self.join_strategy(TOPIC_STATE, INPUTS, backlog_periods=BACKLOG_PERIODS)
         self.sync.use(TOPIC_DISTURBANCE, self.ctrl.observer_active)
         if not self.params.lockstep and self.params.on_sample:
             self.diag.sources.append(self.sync.diagnostics)  # type: ignore[union-attr]
-        self.last_msgs: list[tuple[str, JointState]] = []
+        self.last_msgs: list[tuple[str, bytes]] = []
         if self.sync.uses_timer:
             self.create_timer(self.T, self.on_tick, clock=self.steady)
 
-    def on_input(self, topic: str, msg: JointState) -> None:
+    def on_input(self, topic: str, msg: bytes) -> None:
         sample = self.receive(topic, msg, self.labels[topic], (self.n + 1, self.m) if topic == TOPIC_REFERENCE else None)
         if sample is not None:
             self.act(self.sync.offer(topic, sample, self.now()))
@@ -108,9 +110,13 @@ class AdaptiveFuzzyControllerNode(DobcNode):
             self.status(DiagnosticStatus.ERROR, "non-finite control output: not published")
             return
         W = self.ctrl.W
-        values = {TOPIC_COMMAND: out.v, TOPIC_VIRTUAL: out.ur, TOPIC_ERROR: np.concatenate((out.signals.E[0], out.signals.es)),
-                  TOPIC_WEIGHTS: np.concatenate(([np.linalg.norm(W)], W.ravel()))}
-        self.last_msgs = [(topic, self.message(values[topic], self.labels[topic], s)) for topic in self.pubs]
+        values = {TOPIC_COMMAND: lambda: out.v, TOPIC_VIRTUAL: lambda: out.ur,
+                  TOPIC_ERROR: lambda: np.concatenate((out.signals.E[0], out.signals.es)),
+                  TOPIC_WEIGHTS: lambda: np.concatenate(([np.linalg.norm(W)], W.ravel()))}
+        # real time: the monitor topics only while someone listens (volatile: a message with no subscriber reaches
+        # no one); lockstep: always (a recorder the graph shows may not be matched to this writer yet)
+        self.last_msgs = [(topic, self.message(values[topic](), self.labels[topic], s)) for topic, pub in self.pubs.items()
+                          if self.params.lockstep or topic in LOOP_OUTPUTS or pub.get_subscription_count()]
         for topic, msg in self.last_msgs:
             self.pubs[topic].publish(msg)
         self.ctrl.update_weights(out)

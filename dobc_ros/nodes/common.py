@@ -13,11 +13,12 @@ from rclpy.node import Node
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
 
-from dobc_ros.messages import MessageError, from_msg, to_msg
+from dobc_ros.messages import MessageError
 from dobc_ros.ros.diagnostics import Diagnostics
-from dobc_ros.ros.executor import make_executor, run_nodes, spin_until
+from dobc_ros.ros.executor import make_executor, plain_callback, run_nodes, spin_until
 from dobc_ros.ros.parameters import NodeParameters
 from dobc_ros.ros.topics import DIAGNOSTICS_QOS, LOOP_QOS
+from dobc_ros.ros.wire import JointStateCodec, decode_any
 from dobc_ros.sync import Input, LockstepJoin, LoopTiming, Now, RealtimeJoin, Sample
 
 __all__ = ["DIAGNOSTICS_QOS", "LOOP_QOS", "DobcNode", "make_executor", "run_nodes", "spin_until"]
@@ -39,6 +40,18 @@ class DobcNode(Node):
         self.create_timer(1.0, self.publish_diagnostics, clock=self.steady)
         self.timing = LoopTiming(self.T, self.params.stale_limit)
         self.finished: Future = Future()
+        self._codecs: dict[tuple[str, ...], JointStateCodec] = {}
+
+    def codec(self, labels: Sequence[str]) -> JointStateCodec:
+        """The serialised-message codec of one label set (made once per node and label set)."""
+        key = tuple(labels)
+        if key not in self._codecs:
+            self._codecs[key] = JointStateCodec(key)
+        return self._codecs[key]
+
+    def create_timer(self, timer_period_sec: float, callback: Any, *args: Any, **kwargs: Any) -> Any:
+        """rclpy's ``create_timer`` with the callback wrapped by :func:`dobc_ros.ros.executor.plain_callback`."""
+        return super().create_timer(timer_period_sec, None if callback is None else plain_callback(callback), *args, **kwargs)
 
     def join_strategy(self, trigger: str, inputs: Sequence[Input], backlog_periods: int | None = None,
                       timed: bool = True) -> LockstepJoin | RealtimeJoin:
@@ -58,21 +71,20 @@ class DobcNode(Node):
             return NO_CLOCK
         return Now(time.monotonic(), self.get_clock().now().nanoseconds, time.time())
 
-    def receive(self, topic: str, msg: JointState, labels: Sequence[str], shape: tuple[int, ...] | None = None
+    def receive(self, topic: str, msg: bytes | JointState, labels: Sequence[str], shape: tuple[int, ...] | None = None
                 ) -> Sample | None:
-        """Check and convert a message, its values reshaped to ``shape`` if given (a refused one is counted and
-        None returned)."""
+        """Check and convert a message (taken raw, or a message object), its values reshaped to ``shape`` if given
+        (a refused one is counted and None returned)."""
         try:
-            stamp, values = from_msg(msg, labels)
+            stamp, values = decode_any(msg, self.codec(labels))
         except MessageError as exc:
             self.diag.reject(topic, str(exc))
             return None
         return Sample(stamp, values if shape is None else values.reshape(shape), time.monotonic())
 
-    @staticmethod
-    def message(values: np.ndarray, labels: Sequence[str], stamp_ns: int) -> JointState:
-        """A JointState with ``values`` stamped ``stamp_ns``."""
-        return to_msg(JointState(), values, labels, stamp_ns)
+    def message(self, values: np.ndarray, labels: Sequence[str], stamp_ns: int) -> bytes:
+        """A serialised JointState with ``values`` stamped ``stamp_ns``, for ``publish`` (:mod:`dobc_ros.ros.wire`)."""
+        return self.codec(labels).encode(values, stamp_ns)
 
     def finish(self, code: int) -> None:
         """Stop spinning once what was published is acknowledged (up to 1 s); the process exits with ``code``."""

@@ -1,7 +1,9 @@
 """disturbance_observer: the nonlinear disturbance observer, eq. (46)-(47) or (16)-(17).
 
-Subscribes ``state`` (x) and its drive: ``virtual_control`` (u_r, eq. 46) or ``command`` (v, eq. 16, with
-``observer_drive: plant_input``). Publishes ``disturbance_estimate`` (Dhat), stamped with the state sample it
+Subscribes ``state`` (x) and its drive: ``virtual_control`` (u_r, eq. 46), ``command`` (v, eq. 16, with
+``observer_drive: plant_input``) or the plant's ``applied_input`` (u = sat(v), eq. 16 with the input applied,
+``observer_drive: applied_input``, beyond the paper; a robot's reported effort). ``observer_fuzzy_drive`` is
+refused (the node has no W^T phi). Publishes ``disturbance_estimate`` (Dhat), stamped with the state sample it
 belongs to. The update is :meth:`dobc_ros.core.observer.DisturbanceObserver.update`, the same code
 ``dobc-sim --mode sampled`` runs; when to update is the node's :mod:`dobc_ros.sync` strategy.
 
@@ -20,10 +22,11 @@ from sensor_msgs.msg import JointState
 
 from dobc_ros.core.build import build_observer, observer_gain
 from dobc_ros.core.config import OBSERVER
+from dobc_ros.core.errors import ConfigError
 from dobc_ros.core.labels import state_labels, vector_labels
 from dobc_ros.nodes.common import DobcNode, run_nodes
 from dobc_ros.ros.parameters import show
-from dobc_ros.ros.topics import LOOP_QOS, TOPIC_COMMAND, TOPIC_DISTURBANCE, TOPIC_STATE, TOPIC_VIRTUAL
+from dobc_ros.ros.topics import LOOP_QOS, TOPIC_APPLIED, TOPIC_COMMAND, TOPIC_DISTURBANCE, TOPIC_STATE, TOPIC_VIRTUAL
 from dobc_ros.sync import Input, Joined, Outcome
 
 
@@ -33,23 +36,27 @@ class DisturbanceObserverNode(DobcNode):
     def __init__(self) -> None:
         super().__init__(OBSERVER)
         self.obs = build_observer(self.values)
-        self.drive_topic, prefix = (TOPIC_VIRTUAL, "ur") if self.obs.drive == "virtual_control" else (TOPIC_COMMAND, "v")
+        if self.obs.fuzzy_drive:
+            raise ConfigError("observer_fuzzy_drive: true needs the controller's W^T phi, which the node suite does not "
+                              "carry; it runs in dobc-sim, dobc-compare and dobc-montecarlo only")
+        self.drive_topic, prefix = {"virtual_control": (TOPIC_VIRTUAL, "ur"), "plant_input": (TOPIC_COMMAND, "v"),
+                                    "applied_input": (TOPIC_APPLIED, "u")}[self.obs.drive]
         self.labels = {TOPIC_STATE: state_labels(self.n, self.m), self.drive_topic: vector_labels(prefix, self.m)}
         self.dhat_labels = vector_labels("dhat", self.m)
         self.pub = self.create_publisher(JointState, TOPIC_DISTURBANCE, LOOP_QOS)
         for topic in self.labels:
-            self.create_subscription(JointState, topic, lambda msg, tp=topic: self.on_input(tp, msg), LOOP_QOS)
+            self.create_subscription(JointState, topic, lambda msg, tp=topic: self.on_input(tp, msg), LOOP_QOS, raw=True)
         # the drive of sample k-1 moves the estimate to k; real time: never waited for, dropped when stale
         self.sync = self.join_strategy(TOPIC_STATE, [Input(self.drive_topic, lag=1, wait=False, required=False)])
         self.prev: tuple[int, np.ndarray] | None = None  # the last processed state sample
-        self.last_msg: JointState | None = None
+        self.last_msg: bytes | None = None
         #: the estimate held while no drive comes (published as is: re-deriving it from zhat + K x_n each sample
         #: would let it drift by rounding)
         self.held: np.ndarray | None = None
         if self.sync.uses_timer:
             self.create_timer(self.T, self.on_tick, clock=self.steady)
 
-    def on_input(self, topic: str, msg: JointState) -> None:
+    def on_input(self, topic: str, msg: bytes) -> None:
         sample = self.receive(topic, msg, self.labels[topic])
         if sample is not None:
             self.act(self.sync.offer(topic, sample, self.now()))

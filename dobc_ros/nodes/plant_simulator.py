@@ -51,7 +51,7 @@ class PlantSimulator(DobcNode):
         self.labels = dict(x=state_labels(self.n, self.m), v=vector_labels("v", self.m), u=vector_labels("u", self.m))
         self.pub_state = self.create_publisher(JointState, TOPIC_STATE, LOOP_QOS)
         self.pub_applied = self.create_publisher(JointState, TOPIC_APPLIED, LOOP_QOS)
-        self.create_subscription(JointState, TOPIC_COMMAND, self.on_command, LOOP_QOS)
+        self.create_subscription(JointState, TOPIC_COMMAND, self.on_command, LOOP_QOS, raw=True)
         self.gate = StartGate()
         self.t0_ns, self._t0_wall = 0, time.monotonic()
         self.sync: PlantLockstep | PlantRealtime
@@ -122,7 +122,7 @@ class PlantSimulator(DobcNode):
         """Start condition: see :func:`dobc_ros.ros.topics.peers_matched`."""
         return peers_matched(self, self.pub_state, int(self.values["start_after_subscribers"]))
 
-    def on_command(self, msg: JointState) -> None:
+    def on_command(self, msg: bytes) -> None:
         sample = self.receive(TOPIC_COMMAND, msg, self.labels["v"])
         if sample is None:
             return

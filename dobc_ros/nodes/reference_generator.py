@@ -31,10 +31,10 @@ class ReferenceGenerator(DobcNode):
         self.labels = reference_labels(self.n, self.m)
         self.state_labels = state_labels(self.n, self.m)
         self.pub = self.create_publisher(JointState, TOPIC_REFERENCE, LOOP_QOS)
-        self.state_sub = self.create_subscription(JointState, TOPIC_STATE, self.on_state, LOOP_QOS)
+        self.state_sub = self.create_subscription(JointState, TOPIC_STATE, self.on_state, LOOP_QOS, raw=True)
         self.sync = self.join_strategy(TOPIC_STATE, [], timed=False)
         self.t0: int | None = None
-        self.last_msg: JointState | None = None
+        self.last_msg: bytes | None = None
         self.on_timer = not self.params.lockstep and not self.params.on_sample
         if self.on_timer:
             self.create_timer(self.T, self.on_tick, clock=self.steady)
@@ -50,7 +50,7 @@ class ReferenceGenerator(DobcNode):
         self.pub.publish(self.last_msg)
         self.sync.answered(stamp_ns)
 
-    def on_state(self, msg: JointState) -> None:
+    def on_state(self, msg: bytes) -> None:
         sample = self.receive(TOPIC_STATE, msg, self.state_labels)
         if sample is None:
             return

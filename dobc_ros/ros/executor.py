@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import gc
+import inspect
 import os
 import sys
 import time
@@ -28,6 +30,27 @@ class FinishingNode(Protocol):
     finished: Future
 
     def publish_diagnostics(self, final: bool = False) -> None: ...
+
+
+def plain_callback(fn: Callable[[], Any]) -> Callable[[], Any]:
+    """``fn`` as a plain function of no arguments with a precomputed signature, for a timer.
+
+    rclpy's EventsExecutor (rclpy 9.1) calls ``inspect.signature`` on a timer's callback at every call (to see
+    whether it takes a TimerInfo); for a bound method that costs ~3-30 us (load-dependent), for this wrapper a
+    few attribute reads. Three timers run at the control rate (the plant's clock, two watchdogs)."""
+    def call() -> Any:
+        return fn()
+    call.__signature__ = inspect.Signature()  # type: ignore[attr-defined]
+    return call
+
+
+def freeze_startup_objects() -> None:
+    """Collect once, then move every object alive (modules, classes, the nodes: ~10^5 after the imports) to the
+    permanent generation (``gc.freeze``): a full collection no longer walks them. Without this, Python's
+    generation-2 collections paused a composed real-time process for 14-29 ms (measured with gc.callbacks,
+    docs/PERFORMANCE.md), more than 5 periods at 200 Hz; cycles created later are still collected."""
+    gc.collect()
+    gc.freeze()
 
 
 def make_executor() -> Any:
@@ -93,6 +116,7 @@ def run_nodes(factories: Sequence[Callable[[], FinishingNode]], args: list[str] 
     try:
         for factory in factories:
             nodes.append(factory())
+        freeze_startup_objects()
         code = _spin_first(nodes)
     except (ConfigError, InvalidParameterValueException, InvalidParameterTypeException) as exc:
         print(f"error: {exc}", file=sys.stderr)
