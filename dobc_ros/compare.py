@@ -5,7 +5,7 @@ Each positional argument is a ROS 2 parameters file, optionally followed by
 the pseudo-key ``label`` names the row). ``--ablations`` expands every plain file
 (one without ``@``) into the standard set (:data:`ABLATIONS`): the full Section 5
 scheme, no observer, no fuzzy system, Section 4 and the computed-torque
-baseline; specs with ``@`` parts run once, as written. All runs share the
+baseline (``--beyond`` adds the beyond-the-paper options of :data:`BEYOND`); specs with ``@`` parts run once, as written. All runs share the
 duration, mode and after-transient window; ``--set`` applies overrides to all.
 
 Writes into ``-o DIR``: ``errors.png`` (``|e_j|`` on a log scale, every run),
@@ -47,6 +47,13 @@ ABLATIONS: tuple[tuple[str, dict[str, Any]], ...] = (
     ("computed torque", {"scheme": "computed_torque"}),
 )
 
+#: ``--beyond``: the beyond-the-paper options (docs/BEYOND_THE_PAPER.md), each alone, applied to each configuration
+BEYOND: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("applied-input observer", {"observer_drive": "applied_input"}),
+    ("no double counting", {"observer_fuzzy_drive": True}),
+    ("weight projection", {"weight_bound": 1.0}),
+)
+
 
 def parse_spec(spec: str) -> tuple[str, dict[str, Any], str | None]:
     """``"path@k=v@k2=v2"`` -> ``(path, {k: v, k2: v2}, label)``; the key ``label`` is taken out."""
@@ -64,11 +71,12 @@ def parse_spec(spec: str) -> tuple[str, dict[str, Any], str | None]:
     return path, over, label
 
 
-def build_cases(specs: Sequence[str], common: Sequence[str] = (), ablations: bool = False) -> list[Case]:
+def build_cases(specs: Sequence[str], common: Sequence[str] = (), ablations: bool = False, beyond: bool = False) -> list[Case]:
     """The cases to run, in order.
 
     With ``ablations``, each plain file (no ``@`` part) becomes the five runs of
-    :data:`ABLATIONS`; a spec with overrides or a label runs once, as given.
+    :data:`ABLATIONS`; with ``beyond``, it becomes the full scheme (unless ``ablations`` gives it already) and
+    the runs of :data:`BEYOND`. A spec with overrides or a label runs once, as given.
 
     Raises
     ------
@@ -82,6 +90,8 @@ def build_cases(specs: Sequence[str], common: Sequence[str] = (), ablations: boo
         base = label or Path(path).stem + (f" [{fmt_overrides(over)}]" if over else "")
         plain = not over and label is None
         variants = ABLATIONS if ablations and plain else (("", {}),)
+        if beyond and plain:
+            variants = (ABLATIONS if ablations else ABLATIONS[:1]) + BEYOND
         for suffix, extra in variants:
             name = f"{base}: {suffix}" if suffix else base
             cases.append(load_case(path, shared | over | extra, name))
@@ -204,6 +214,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--mode", choices=MODES, default="sampled", help="simulation mode (default sampled)")
     p.add_argument("--transient", type=float, default=5.0, help="start of the after-transient window [s] (default 5)")
     p.add_argument("--ablations", action="store_true", help="run each plain config (no @) as: full, no observer, no fuzzy, section4, computed torque")
+    p.add_argument("--beyond", action="store_true", help="also run each plain config with each beyond-the-paper option: "
+                   "applied-input observer, no double counting, weight projection (docs/BEYOND_THE_PAPER.md)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a parameter in every run (repeatable)")
     p.add_argument("--workers", type=int, default=default_workers(), help="local worker processes (default: all cores)")
     p.add_argument("--save-runs", action="store_true", help="also write each run's CSV record")
@@ -213,14 +225,14 @@ def parser() -> argparse.ArgumentParser:
 
 def command(configs: Sequence[str], output: str, duration: float = 25.0, mode: str = "sampled", transient: float = 5.0,
             ablations: bool = False, common: Sequence[str] = (), workers: int = 1, save_runs: bool = False,
-            quiet: bool = False) -> int:
+            quiet: bool = False, beyond: bool = False) -> int:
     """Run the comparison; print errors as one line; return the exit code."""
     try:
         if not duration > 0:
             raise DobcError(f"--duration must be > 0, got {duration}")
         if not 0 <= transient < duration:
             raise DobcError(f"--transient must be in [0, duration), got {transient}")
-        cases = build_cases(configs, common, ablations)
+        cases = build_cases(configs, common, ablations, beyond)
         with Bar(len(cases), "dobc-compare", "run", wanted(quiet)) as bar:
             results = run_jobs(_job, [(c, mode, duration, transient) for c in cases], workers,
                                done=lambda r: bar.advance(1, f"{r.label}: {r.status}"))
@@ -247,7 +259,8 @@ def command(configs: Sequence[str], output: str, duration: float = 25.0, mode: s
 def main(argv: Sequence[str] | None = None) -> int:
     """Console entry point."""
     a = parser().parse_intermixed_args(argv)  # configs may come after options
-    return command(a.configs, a.output, a.duration, a.mode, a.transient, a.ablations, a.set, a.workers, a.save_runs, a.quiet)
+    return command(a.configs, a.output, a.duration, a.mode, a.transient, a.ablations, a.set, a.workers, a.save_runs, a.quiet,
+                   a.beyond)
 
 
 if __name__ == "__main__":

@@ -56,8 +56,10 @@ def observer_gain(values: Mapping[str, Any]) -> np.ndarray:
 def build_observer(values: Mapping[str, Any], model: Plant | None = None) -> DisturbanceObserver:
     """Observer at its initial condition ``Dhat(0)``, ``x(0)``."""
     model = model or build_model(values)
-    return DisturbanceObserver(model, observer_gain(values), np.asarray(values["initial_disturbance_estimate"]),
-                               np.asarray(values["initial_state"]), period(values), values["observer_drive"])
+    obs = DisturbanceObserver(model, observer_gain(values), np.asarray(values["initial_disturbance_estimate"]),
+                              np.asarray(values["initial_state"]), period(values), values["observer_drive"])
+    obs.fuzzy_drive = bool(values.get("observer_fuzzy_drive", False))
+    return obs
 
 
 def build_fuzzy(values: Mapping[str, Any]) -> FuzzySystem:
@@ -84,9 +86,11 @@ def initial_weights(values: Mapping[str, Any]) -> np.ndarray:
 def build_controller(values: Mapping[str, Any], model: Plant | None = None) -> AdaptiveFuzzyController:
     """Controller at ``W(0)``."""
     model = model or build_model(values)
-    return AdaptiveFuzzyController(model, build_fuzzy(values), controller_gains(values), initial_weights(values),
+    ctrl = AdaptiveFuzzyController(model, build_fuzzy(values), controller_gains(values), initial_weights(values),
                                    period(values), values["scheme"], bool(values["use_observer"]),
                                    bool(values["use_fuzzy"]))
+    ctrl.weight_bound = float(values.get("weight_bound", 0.0))
+    return ctrl
 
 
 def build_reference(values: Mapping[str, Any]) -> SumOfSines | SmoothStep:

@@ -82,6 +82,8 @@ def unsupported(stepper: Any, obs: Any, ctrl: Any, ref: Any) -> str | None:
         return "a non-diagonal adaptation gain Lambda"
     if obs._K_diag is None:
         return "a non-diagonal observer gain K"
+    if obs.drive == "applied_input" or obs.fuzzy_drive or ctrl.weight_bound > 0.0:
+        return "the beyond-the-paper options (observer_drive applied_input, observer_fuzzy_drive, weight_bound)"
     if getattr(ref, "table", None) is None:
         return "a reference without a table method"
     return None

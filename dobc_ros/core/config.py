@@ -92,7 +92,8 @@ SCHEMA: dict[str, ParamSpec] = {s.name: s for s in [
     # observer
     _spec("observer_gain", "double_array", [200.0], "Observer gain K: length 1 (K = k I), m (diagonal) or m*m (row-major, symmetric). Theorem 1: K - I > 0.", (OBSERVER,)),
     _spec("initial_disturbance_estimate", "double_array", [0.0, 0.1], "Dhat(0), length m; zhat(0) = Dhat(0) - K x_n(0).", (OBSERVER,), True),
-    _spec("observer_drive", "string", "virtual_control", "virtual_control: eq. (46), driven by u_r (Section 5); plant_input: eq. (16), driven by G(x) v (Section 3).", (OBSERVER,), True, choices=DRIVES),
+    _spec("observer_drive", "string", "virtual_control", "virtual_control: eq. (46), driven by u_r (Section 5); plant_input: eq. (16), driven by G(x) v (Section 3); applied_input (beyond the paper, observer anti-windup): eq. (16) driven by G(x) u with the input the plant applied, u = sat(v) (the plant's applied_input topic). docs/BEYOND_THE_PAPER.md.", (OBSERVER,), True, choices=DRIVES),
+    _spec("observer_fuzzy_drive", "bool", False, "Beyond the paper (no double counting): add the controller's W^T phi to the observer's drive, so Dhat estimates D - W^T phi and the steady error e = W^T phi / (k0 gamma) of eqs. (46)-(48) vanishes. dobc-sim / compare / montecarlo only (the observer node refuses it). docs/BEYOND_THE_PAPER.md.", (OBSERVER,), True),
     # controller
     _spec("scheme", "string", "section5", "section5: eqs. (41), (48), (51); section4: eqs. (30), (31), (34), needs invertible G; computed_torque: baseline v = G^T (G G^T + delta I)^-1 (-F + tau), no observer, no fuzzy system, same k, gamma, delta and saturation; pd (n = 2): baseline v = M0 (Kp e + Kd e') with Kp = k_0 gamma, Kd = k_0 + gamma and M0 = G(x_0)^-1 (eq. (41) inverse) of the model at the first state, nothing else.", (CONTROLLER,), True, choices=SCHEMES),
     _spec("k", "double_array", [200.0], "[k_0, ..., k_{n-2}] of e_s, eq. (28), length n-1; the polynomial must be Hurwitz.", (CONTROLLER,)),
@@ -106,6 +107,7 @@ SCHEMA: dict[str, ParamSpec] = {s.name: s for s in [
     _spec("initial_weights", "double_array", [0.2], "W(0): length 1 (every entry) or r*m (row-major r x m).", (CONTROLLER,), True),
     _spec("use_observer", "bool", True, "Ablation: false forces Dhat = 0 in the control law.", (CONTROLLER,)),
     _spec("use_fuzzy", "bool", True, "Ablation: false forces W = 0 and stops adaptation.", (CONTROLLER,), True),
+    _spec("weight_bound", "double", 0.0, "Beyond the paper (weight projection): W is kept in the ball (Frobenius norm of W) <= weight_bound (projected after each sampled update; projected rate in continuous mode), so it cannot drift under saturation; 0: off, eq. (51) as printed. docs/BEYOND_THE_PAPER.md.", (CONTROLLER,), True, low=0.0),
     # reference
     _spec("reference_type", "string", "sines", "sines: offsets + sum of sinusoids; smooth_step: C^n polynomial steps.", (REFERENCE,), True, choices=("sines", "smooth_step")),
     _spec("reference_amplitudes", "double_array", [0.8, -0.5, 0.5, 0.5], "Sines: amplitudes, m*q row-major (output j, term q). Default is Section 6's y_d.", (REFERENCE,)),

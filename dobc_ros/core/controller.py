@@ -274,6 +274,8 @@ class AdaptiveFuzzyController:
         self.period = float(period)
         self.use_observer = use_observer
         self.use_fuzzy = use_fuzzy
+        #: beyond the paper: radius of the Frobenius ball W is projected onto (0: off; parameter weight_bound)
+        self.weight_bound = 0.0
         self.W = np.asarray(W0, dtype=float).reshape(fuzzy.n_rules, self.m).copy()
         self._pd_G: Array | None = None  # the pd baseline's G(x_0), from its first call
         if not self.fuzzy_active:
@@ -352,8 +354,25 @@ class AdaptiveFuzzyController:
         g = self.gains
         inner = out.phi[:, None] * out.signals.es + g.beta * W
         if self._neg_lambda_col is not None:  # diagonal Lambda: element-wise, O(r m)
-            return np.asarray(self._neg_lambda_col * inner, dtype=float)
-        return np.asarray(-g.Lambda @ inner, dtype=float)
+            rate = np.asarray(self._neg_lambda_col * inner, dtype=float)
+        else:
+            rate = np.asarray(-g.Lambda @ inner, dtype=float)
+        return self.project_rate(W, rate) if self.weight_bound > 0.0 else rate
+
+    def project_rate(self, W: Array, rate: Array) -> Array:
+        """Projection of ``W'`` (beyond the paper): on the sphere ``|W|_F = weight_bound`` or outside it, remove
+        the outward part ``<W, W'> W / |W|_F^2`` when ``<W, W'> > 0``; shapes (r, m). ``d|W|_F^2/dt <= 0`` there."""
+        wn2 = float(np.sum(W * W))
+        outward = float(np.sum(W * rate))
+        if wn2 >= self.weight_bound ** 2 and outward > 0.0:
+            return rate - (outward / wn2) * W
+        return rate
+
+    def project(self) -> None:
+        """Projection of ``W`` onto the ball ``|W|_F <= weight_bound`` (beyond the paper; after each sampled update)."""
+        norm = float(np.linalg.norm(self.W))
+        if norm > self.weight_bound:
+            self.W = self.W * (self.weight_bound / norm)
 
     def update_weights(self, out: ControlOutput) -> None:
         """Advance ``W`` one period with ``phi`` and ``e_s`` held (exact ZOH of eq. 51).
@@ -367,6 +386,8 @@ class AdaptiveFuzzyController:
         if self._w_factors is not None:  # diagonal Lambda: element-wise, the ZOH's call inlined
             neg_lambda, decay, gain = self._w_factors
             self.W = diagonal_weight_update(decay, self.W, outer, neg_lambda, gain)
-            return
-        c = -self.gains.Lambda @ outer
-        self.W = np.asarray(self._zoh(self.W, c), dtype=float)
+        else:
+            c = -self.gains.Lambda @ outer
+            self.W = np.asarray(self._zoh(self.W, c), dtype=float)
+        if self.weight_bound > 0.0:
+            self.project()

@@ -26,7 +26,16 @@ from .plants import Plant
 
 Array = NDArray[np.float64]
 
-DRIVES = ("virtual_control", "plant_input")
+#: ``applied_input`` (beyond the paper): eq. (16) with the input the plant actually received, ``b = G(x) sat(v)``
+DRIVES = ("virtual_control", "plant_input", "applied_input")
+
+
+def drive_signal(drive: str, ur: Array, v: Array, u: Array) -> Array:
+    """The vector the observer's drive ``b`` is formed from: ``u_r`` (``virtual_control``, eq. 46), the demanded
+    ``v`` (``plant_input``, eq. 16) or the applied ``u = sat(v)`` (``applied_input``); shape (m,)."""
+    if drive == "virtual_control":
+        return ur
+    return v if drive == "plant_input" else u
 
 
 def diagonal_update(decay: float, gain: float, k: float, zhat: float, xn: float, xn_next: float, f: float,
@@ -56,8 +65,15 @@ class DisturbanceObserver:
         Initial state, to set ``zhat(0) = Dhat(0) - K x_n(0)``.
     period : float
         Control period ``T`` [s] for :meth:`update`.
-    drive : {"virtual_control", "plant_input"}
-        Eq. (46) (``b = u_r``) or eq. (16) (``b = G(x) u``).
+    drive : {"virtual_control", "plant_input", "applied_input"}
+        Eq. (46) (``b = u_r``) or eq. (16) (``b = G(x) u`` with ``u`` the demanded ``v`` or, beyond the paper,
+        the applied ``sat(v)``: observer anti-windup, docs/BEYOND_THE_PAPER.md).
+
+    Attributes
+    ----------
+    fuzzy_drive : bool
+        Beyond the paper (no double counting, docs/BEYOND_THE_PAPER.md): the loop adds the controller's
+        ``W^T phi`` to ``b``, so that ``Dhat`` estimates ``D - W^T phi`` (parameter ``observer_fuzzy_drive``).
     """
 
     def __init__(self, plant: Plant, K: Array, dhat0: Array, x0: Array, period: float,
@@ -67,6 +83,7 @@ class DisturbanceObserver:
         self.plant = plant
         self.m = plant.m
         self.drive = drive
+        self.fuzzy_drive = False
         self.period = float(period)
         self.K = np.asarray(K, dtype=float)
         self._zoh = LinearZOH(self.K, self.period)

@@ -38,7 +38,7 @@ from .config import SCHEMA, validate
 from .controller import AdaptiveFuzzyController, ControlOutput
 from .errors import ConfigError, DivergenceError, SingularGainError
 from .labels import state_labels
-from .observer import DisturbanceObserver
+from .observer import DisturbanceObserver, drive_signal
 from .step import PlantStepper, build_plant_stepper
 
 Array = NDArray[np.float64]
@@ -191,10 +191,15 @@ class SampledLoop:
             ``x_{k+1}`` is non-finite or beyond ``divergence_bound``.
         """
         _, t, x, _, _, out, u = sample
+        W = self.ctrl.W  # W_k (update_weights replaces it)
         self._update_weights(out)
         x_next = self._advance(t, x, u)
         self._check(t + self.T, x_next, self.labels)
-        self._update_observer(x, x_next, out.ur if self.obs.drive == "virtual_control" else out.v)
+        obs = self.obs
+        drive = out.ur if obs.drive == "virtual_control" else drive_signal(obs.drive, out.ur, out.v, u)
+        if obs.fuzzy_drive:  # beyond the paper: no double counting of W^T phi (docs/BEYOND_THE_PAPER.md)
+            drive = drive + W.T @ out.phi
+        self._update_observer(x, x_next, drive)
         return x_next
 
     def set_params(self, changes: Mapping[str, Any], x: Array) -> None:

@@ -27,7 +27,7 @@ from .controller import AdaptiveFuzzyController, ControlOutput
 from .errors import ConfigError, DivergenceError, SingularGainError
 from .integrate import rk4_step
 from .labels import state_labels
-from .observer import DisturbanceObserver
+from .observer import DisturbanceObserver, drive_signal
 from .records import columns_of
 from .sampled import PROGRESS_EVERY, SampledLoop, finite, sample_row
 from .step import PlantStepper
@@ -170,7 +170,9 @@ def _run_continuous(rows: list[list[float]], steps: int, T: float, n: int, x: Ar
         Yd = ref(t, n)
         out = _law(ctrl, t, xs, Yd, obs.estimate(xs, zhat), W)
         u = stepper.apply(out.v)
-        drive = out.ur if obs.drive == "virtual_control" else out.v
+        drive = drive_signal(obs.drive, out.ur, out.v, u)
+        if obs.fuzzy_drive:  # beyond the paper: no double counting (docs/BEYOND_THE_PAPER.md)
+            drive = drive + W.T @ out.phi
         return np.concatenate((stepper.plant.dynamics(t, xs, u), obs.rate(zhat, xs, drive),
                                ctrl.weight_rate(W, out).ravel()))
 

@@ -45,18 +45,18 @@ class DisturbanceObserverNode(DobcNode):
         self.dhat_labels = vector_labels("dhat", self.m)
         self.pub = self.create_publisher(JointState, TOPIC_DISTURBANCE, LOOP_QOS)
         for topic in self.labels:
-            self.create_subscription(JointState, topic, lambda msg, tp=topic: self.on_input(tp, msg), LOOP_QOS, raw=True)
+            self.create_subscription(JointState, topic, lambda msg, tp=topic: self.on_input(tp, msg), LOOP_QOS)
         # the drive of sample k-1 moves the estimate to k; real time: never waited for, dropped when stale
         self.sync = self.join_strategy(TOPIC_STATE, [Input(self.drive_topic, lag=1, wait=False, required=False)])
         self.prev: tuple[int, np.ndarray] | None = None  # the last processed state sample
-        self.last_msg: bytes | None = None
+        self.last_msg: JointState | None = None
         #: the estimate held while no drive comes (published as is: re-deriving it from zhat + K x_n each sample
         #: would let it drift by rounding)
         self.held: np.ndarray | None = None
         if self.sync.uses_timer:
             self.create_timer(self.T, self.on_tick, clock=self.steady)
 
-    def on_input(self, topic: str, msg: bytes) -> None:
+    def on_input(self, topic: str, msg: JointState) -> None:
         sample = self.receive(topic, msg, self.labels[topic])
         if sample is not None:
             self.act(self.sync.offer(topic, sample, self.now()))
