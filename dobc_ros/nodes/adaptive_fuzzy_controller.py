@@ -28,6 +28,7 @@ from dobc_ros.core.errors import SingularGainError
 from dobc_ros.core.labels import reference_labels, state_labels, tracking_error_labels, vector_labels, weight_labels
 from dobc_ros.exit_codes import ExitCode
 from dobc_ros.nodes.common import DobcNode, run_nodes
+from dobc_ros.ros.lifecycle import ManagedNode
 from dobc_ros.ros.topics import LOOP_QOS, TOPIC_COMMAND, TOPIC_DISTURBANCE, TOPIC_ERROR, TOPIC_REFERENCE, TOPIC_STATE, TOPIC_VIRTUAL, TOPIC_WEIGHTS
 from dobc_ros.sync import BACKLOG_PERIODS, Input, Joined, Outcome
 
@@ -41,11 +42,14 @@ PROBLEMS = {TOPIC_DISTURBANCE: "disturbance estimate stale or missing: using Dha
             TOPIC_REFERENCE: "reference stale: holding the newest"}
 
 
-class AdaptiveFuzzyControllerNode(DobcNode):
-    """The controller node; see the module docstring."""
+class AdaptiveFuzzyControllerNode(DobcNode, ManagedNode):
+    """The controller node; see the module docstring (``managed: true``: a lifecycle node, :mod:`dobc_ros.ros.lifecycle`)."""
 
     def __init__(self) -> None:
         super().__init__(CONTROLLER)
+
+    def build(self) -> None:
+        """Core, publishers, subscriptions, timers: at start, or at ``configure`` when managed."""
         self.ctrl = build_controller(self.values)
         n, m = self.n, self.m
         self.labels = {TOPIC_STATE: state_labels(n, m), TOPIC_REFERENCE: reference_labels(n, m),
@@ -64,6 +68,11 @@ class AdaptiveFuzzyControllerNode(DobcNode):
         self.last_msgs: list[tuple[str, bytes]] = []
         if self.sync.uses_timer:
             self.create_timer(self.T, self.on_tick, clock=self.steady)
+
+    def halt(self) -> None:
+        """``deactivate`` (managed): one zero command, stamped with the last sample answered (none if none was)."""
+        if self.sync.last is not None:
+            self.pubs[TOPIC_COMMAND].publish(self.message(np.zeros(self.m), self.labels[TOPIC_COMMAND], self.sync.last))
 
     def on_input(self, topic: str, msg: bytes) -> None:
         sample = self.receive(topic, msg, self.labels[topic], (self.n + 1, self.m) if topic == TOPIC_REFERENCE else None)

@@ -16,6 +16,7 @@ from sensor_msgs.msg import JointState
 from dobc_ros.messages import MessageError
 from dobc_ros.ros.diagnostics import Diagnostics
 from dobc_ros.ros.executor import make_executor, plain_callback, run_nodes, spin_until
+from dobc_ros.ros.lifecycle import ManagedNode
 from dobc_ros.ros.parameters import NodeParameters
 from dobc_ros.ros.topics import DIAGNOSTICS_QOS, LOOP_QOS
 from dobc_ros.ros.wire import JointStateCodec, decode_any
@@ -31,16 +32,28 @@ class DobcNode(Node):
 
     def __init__(self, role: str) -> None:
         super().__init__(role)
+        self.role = role
+        self.finished: Future = Future()
+        if isinstance(self, ManagedNode) and self.start_lifecycle():
+            return  # managed: built at the configure transition (dobc_ros.ros.lifecycle)
+        self.configure_node()
+
+    def configure_node(self) -> None:
+        """Parameters, diagnostics, then the node's own :meth:`build`: at start, or at ``configure`` when managed."""
+        role = self.role
         self.params = NodeParameters(self, role)
         self.values = self.params.values
         self.n, self.m = int(self.values["n"]), int(self.values["m"])
         self.T, self.T_ns = self.params.T, self.params.T_ns
         self.diag = Diagnostics(self)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(1.0, self.publish_diagnostics, clock=self.steady)
+        self.diag_timer = self.create_timer(1.0, self.publish_diagnostics, clock=self.steady)
         self.timing = LoopTiming(self.T, self.params.stale_limit)
-        self.finished: Future = Future()
         self._codecs: dict[tuple[str, ...], JointStateCodec] = {}
+        self.build()
+
+    def build(self) -> None:
+        """The node's core, publishers, subscriptions and timers (a node that builds in ``__init__`` has none here)."""
 
     def codec(self, labels: Sequence[str]) -> JointStateCodec:
         """The serialised-message codec of one label set (made once per node and label set)."""
@@ -75,6 +88,8 @@ class DobcNode(Node):
                 ) -> Sample | None:
         """Check and convert a message (taken raw, or a message object), its values reshaped to ``shape`` if given
         (a refused one is counted and None returned)."""
+        if isinstance(self, ManagedNode) and self.ignores(topic):
+            return None  # a managed node that is not active: counted on /diagnostics
         try:
             stamp, values = decode_any(msg, self.codec(labels))
         except MessageError as exc:

@@ -25,16 +25,20 @@ from dobc_ros.core.config import OBSERVER
 from dobc_ros.core.errors import ConfigError
 from dobc_ros.core.labels import state_labels, vector_labels
 from dobc_ros.nodes.common import DobcNode, run_nodes
+from dobc_ros.ros.lifecycle import ManagedNode
 from dobc_ros.ros.parameters import show
 from dobc_ros.ros.topics import LOOP_QOS, TOPIC_APPLIED, TOPIC_COMMAND, TOPIC_DISTURBANCE, TOPIC_STATE, TOPIC_VIRTUAL
 from dobc_ros.sync import Input, Joined, Outcome
 
 
-class DisturbanceObserverNode(DobcNode):
-    """The observer node; see the module docstring."""
+class DisturbanceObserverNode(DobcNode, ManagedNode):
+    """The observer node; see the module docstring (``managed: true``: a lifecycle node, :mod:`dobc_ros.ros.lifecycle`)."""
 
     def __init__(self) -> None:
         super().__init__(OBSERVER)
+
+    def build(self) -> None:
+        """Core, publisher, subscriptions, timers: at start, or at ``configure`` when managed."""
         self.obs = build_observer(self.values)
         if self.obs.fuzzy_drive:
             raise ConfigError("observer_fuzzy_drive: true needs the controller's W^T phi, which the node suite does not "

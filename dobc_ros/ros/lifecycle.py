@@ -119,8 +119,8 @@ class ManagedNode(LifecycleNodeMixin):
     """The lifecycle transitions of a :class:`dobc_ros.nodes.common.DobcNode` (see the module docstring).
 
     List it after the node's base: ``class X(DobcNode, ManagedNode)``. The node provides ``role``,
-    ``configure_node()`` (parameters, diagnostics, its own build), ``diag``, ``status()`` and ``finished``;
-    it may override :meth:`halt`.
+    ``configure_node()`` (parameters, diagnostics, its own build), ``diag``, ``diag_timer`` (kept running while
+    inactive), ``status()`` and ``finished``; it may override :meth:`halt`.
     """
 
     #: True once :meth:`start_lifecycle` set the lifecycle up
@@ -235,9 +235,8 @@ class ManagedNode(LifecycleNodeMixin):
         """Start or stop the timers ``configure`` made, except the /diagnostics one (it reports while inactive)."""
         node: Any = self
         for timer in (self.made.entities["timers"] if self.made else []):
-            if timer.callback == node.publish_diagnostics:
-                continue
-            timer.reset() if run else timer.cancel()
+            if timer is not getattr(node, "diag_timer", None):
+                timer.reset() if run else timer.cancel()
 
     def _release(self, made: Made | None) -> None:
         """Destroy what ``configure`` made (timers, subscriptions, publishers, parameter callbacks, attributes)."""

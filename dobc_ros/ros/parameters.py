@@ -147,6 +147,12 @@ class NodeParameters:
     def _declare_all(self) -> None:
         overrides = getattr(self.node, "_parameter_overrides", {})  # rclpy keeps --params-file values here
         for name, spec in self.specs.items():
+            if self.node.has_parameter(name):  # a managed node configured again after a cleanup: kept, checked again
+                p = self.node.get_parameter_or(name)  # NOT_SET for a declared empty string array
+                value = coerce(spec, _value_of(p) if p.type_ != Parameter.Type.NOT_SET else spec.default)
+                check_scalar(spec, value)
+                self.values[name] = value
+                continue
             default = self.values[name]
             override = overrides.get(name)
             ignore = False
