@@ -62,16 +62,19 @@ def test_no_double_counting_removes_the_steady_bias(fix):
         assert np.all(median < 3e-3), median
 
 
+@pytest.mark.parametrize("drive", ["virtual_control", "applied_input"])
 @pytest.mark.parametrize("fix", [False, True])
-def test_no_double_counting_converges_to_zero_without_singularity(fix):
-    """A plant with constant invertible G, constant d, no saturation, a set-point: the error converges to 0
-    exactly with the fix (the observer is then integral action on e_s), and to W^T phi / (k0 gamma) without."""
+def test_no_double_counting_converges_to_zero_without_singularity(fix, drive):
+    """A plant with constant invertible G (not I: W^T phi must be added after G), constant d, no saturation, a
+    set-point, delta ~ 0: the error converges to 0 exactly with the fix (the observer is then integral action on
+    e_s), and to W^T phi / (k0 gamma) without, with either drive."""
     v = values("paper_sec5_working.yaml", reference_type="smooth_step", step_start=[0.0, 0.0], step_end=[0.3, -0.2],
                step_time=0.5, step_rise=2.0, initial_state=[0.0, 0.0, 0.0, 0.0], saturation_lower=[-1e3, -1e3],
-               saturation_upper=[1e3, 1e3], observer_fuzzy_drive=fix)
+               saturation_upper=[1e3, 1e3], delta=1e-10, observer_drive=drive, observer_fuzzy_drive=fix)
     loop = SampledLoop(v)
     plant = ConstantGainPlant(d_const=[0.4, -0.3])
     loop.stepper.plant = loop.obs.plant = loop.ctrl.plant = plant
+    assert np.abs(plant.G(np.zeros(4)) - np.eye(2)).max() > 0.1
     data = run_loop(loop, 20.0)
     e_end = data[-1, 7:9]
     if fix:
@@ -124,7 +127,7 @@ def test_weight_projection_continuous_mode():
 
 
 @pytest.mark.parametrize("option", [{"observer_drive": "applied_input"}, {"observer_fuzzy_drive": True},
-                                    {"weight_bound": 0.5}])
+                                    {"weight_bound": 0.5}, {"observer_drive": "applied_input", "observer_fuzzy_drive": True}])
 def test_numba_hands_the_options_to_python(option):
     """The compiled kernel does not implement the options: it says so and the run is the Python loop's."""
     if not compiled.available():

@@ -121,17 +121,20 @@ class DisturbanceObserver:
         z = self.zhat if zhat is None else zhat
         return z + self._gain(self._xn(x))
 
-    def drive_term(self, x: Array, drive_input: Array) -> Array:
-        """``F(x) + b``: ``b = u_r`` (eq. 46) or ``b = G(x) u`` (eq. 16); shape (m,)."""
+    def drive_term(self, x: Array, drive_input: Array, known: Array | None = None) -> Array:
+        """``F(x) + b``: ``b = u_r`` (eq. 46) or ``b = G(x) u`` (eq. 16), plus ``known`` when given (the
+        ``W^T phi`` of :attr:`fuzzy_drive`, added after ``G``); shape (m,)."""
         if self.drive == "virtual_control":
-            return self.plant.F(x) + drive_input
-        return self.plant.F(x) + self.plant.G(x) @ drive_input
+            b = drive_input
+        else:
+            b = self.plant.G(x) @ drive_input
+        return self.plant.F(x) + (b if known is None else b + known)
 
-    def rate(self, zhat: Array, x: Array, drive_input: Array) -> Array:
-        """``zhat'`` of eq. (16)/(46); shape (m,)."""
-        return -self.K @ (self.drive_term(x, drive_input) + zhat + self.K @ self._xn(x))
+    def rate(self, zhat: Array, x: Array, drive_input: Array, known: Array | None = None) -> Array:
+        """``zhat'`` of eq. (16)/(46); shape (m,). ``known``: as in :meth:`drive_term`."""
+        return -self.K @ (self.drive_term(x, drive_input, known) + zhat + self.K @ self._xn(x))
 
-    def update(self, x: Array, x_next: Array, drive_input: Array, periods: int = 1) -> None:
+    def update(self, x: Array, x_next: Array, drive_input: Array, periods: int = 1, known: Array | None = None) -> None:
         """Advance one control period, from sample ``x`` to the newly measured ``x_next``.
 
         In terms of the estimate, eq. (46)-(47) read ``Dhat' = K (x_n' - F(x) - b - Dhat)``.
@@ -144,7 +147,8 @@ class DisturbanceObserver:
         ``x`` held, this has no O(KT) bias for a constant disturbance, and it is
         stable for any ``K T``. It tends to eq. (46) as ``T -> 0``.
 
-        ``periods > 1`` spans that many control periods (a real-time sample was missed).
+        ``periods > 1`` spans that many control periods (a real-time sample was missed). ``known`` (m,), when
+        given, is added to ``b`` after ``G`` (the ``W^T phi`` of :attr:`fuzzy_drive`).
         """
         m = self.m
         xn = np.asarray(x, dtype=float)[-m:]
@@ -155,14 +159,15 @@ class DisturbanceObserver:
             # loop compiles
             F = np.asarray(self.plant.F(x), dtype=float).tolist()
             b = np.asarray(drive_input, dtype=float)
-            b = (self.plant.G(x) @ b if self.drive != "virtual_control" else b).tolist()
+            b = self.plant.G(x) @ b if self.drive != "virtual_control" else b
+            b = (b if known is None else b + known).tolist()
             zoh = self._zoh
             self.zhat = np.array(list(map(diagonal_update, zoh.decay_list, zoh.gain_list, self._K_diag_list,
                                           np.asarray(self.zhat, dtype=float).tolist(), xn.tolist(), xn_next.tolist(),
                                           F, b, repeat(span, m))))
             return
         zoh = self._zoh if periods == 1 else LinearZOH(self._K, span)
-        measured = (xn_next - xn) / span - self.drive_term(x, drive_input)
+        measured = (xn_next - xn) / span - self.drive_term(x, drive_input, known)
         gain = self._gain
         dhat_next = zoh(self.zhat + gain(xn), gain(measured))
         self.zhat = dhat_next - gain(xn_next)

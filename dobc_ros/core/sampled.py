@@ -198,8 +198,9 @@ class SampledLoop:
         obs = self.obs
         drive = out.ur if obs.drive == "virtual_control" else drive_signal(obs.drive, out.ur, out.v, u)
         if obs.fuzzy_drive:  # beyond the paper: no double counting of W^T phi (docs/BEYOND_THE_PAPER.md)
-            drive = drive + W.T @ out.phi
-        self._update_observer(x, x_next, drive)
+            self._update_observer(x, x_next, drive, 1, W.T @ out.phi)
+        else:
+            self._update_observer(x, x_next, drive)
         return x_next
 
     def set_params(self, changes: Mapping[str, Any], x: Array) -> None:

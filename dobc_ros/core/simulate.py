@@ -171,9 +171,8 @@ def _run_continuous(rows: list[list[float]], steps: int, T: float, n: int, x: Ar
         out = _law(ctrl, t, xs, Yd, obs.estimate(xs, zhat), W)
         u = stepper.apply(out.v)
         drive = drive_signal(obs.drive, out.ur, out.v, u)
-        if obs.fuzzy_drive:  # beyond the paper: no double counting (docs/BEYOND_THE_PAPER.md)
-            drive = drive + W.T @ out.phi
-        return np.concatenate((stepper.plant.dynamics(t, xs, u), obs.rate(zhat, xs, drive),
+        known = W.T @ out.phi if obs.fuzzy_drive else None  # beyond the paper: no double counting (docs/BEYOND_THE_PAPER.md)
+        return np.concatenate((stepper.plant.dynamics(t, xs, u), obs.rate(zhat, xs, drive, known),
                                ctrl.weight_rate(W, out).ravel()))
 
     s = np.concatenate((x, obs.zhat, ctrl.W.ravel()))
