@@ -12,16 +12,27 @@
 # true_plant: mujoco -> the plant simulator steps MuJoCo instead (plant_simulator-only parameter):
 #                       the same arm with a 0.5 kg payload at the tool, joint damping 0.3 N m s/rad and
 #                       dry friction 0.2 N m that the URDF does not have (docs/ROBOTS.md).
-# joints: the controlled joints. Not written here yet: no node declares `joints` until the robot
-#         interface lands (issue 13, phase 2); empty means every movable joint of the URDF in chain order
-#         = [shoulder, elbow] (and the MJCF's actuated joints in actuator order = [shoulder, elbow]).
-# robot_interface: joint_states   (phase 2; not a parameter yet)
+# joints: the controlled joints, in the order of x = [q; q'] and of the command; the names the URDF, the MJCF
+#         and the robot's /joint_states use.
+# robot_interface: joint_states -> the node suite speaks ros2_control's conventions (docs/ROBOTS.md): the state
+#         is sensor_msgs/JointState on /joint_states, the controller sends the saturated torque as
+#         std_msgs/Float64MultiArray on /effort_controller/commands, and the plant simulator plays the robot
+#         (the same code as the mujoco_robot executable). dobc-sim ignores it (in-process).
 /**:
   ros__parameters:
     plant: urdf
     n: 2
     m: 2
     control_rate: 1000.0
+    joints: [shoulder, elbow]
+    robot_interface: joint_states
+    # torque limits [N m]: the robot's (plant simulator) and, on the robot interface, the controller's own
+    # saturation (no simulator between it and a robot). Those of config/manipulator.yaml (+-20, +-8) are too
+    # small for the heavier arm starting from rest: both inputs saturate for most of the first second, D-hat
+    # integrates the saturation error (wind-up) and the run diverges (measured with this file and +-20/+-8:
+    # saturated fraction 0.93, |e| > 50 rad). With +-40/+-20 they bind 1 % of the time (docs/ROBOTS.md).
+    saturation_lower: [-40.0, -20.0]
+    saturation_upper: [40.0, 20.0]
 /**/plant_simulator:
   ros__parameters:
     true_plant: mujoco
@@ -29,12 +40,6 @@
     use_mjcf_timestep: false                     # MuJoCo steps at integration_step (= the MJCF's 1 ms)
     integration_step: 0.001                      # one MuJoCo step (implicitfast) per 1 kHz control period
     initial_state: [0.0, 0.0, 0.0, 0.0]          # at rest, q = 0; the reference starts at q2d(0) = 0.38 rad
-    # torque limits [N m]. Those of config/manipulator.yaml (+-20, +-8) are too small for the heavier arm
-    # starting from rest: both inputs saturate for most of the first second, D-hat integrates the saturation
-    # error (wind-up) and the run diverges (measured with this file and +-20/+-8: saturated fraction 0.93,
-    # |e| > 50 rad). With +-40/+-20 they bind 1 % of the time (docs/ROBOTS.md has the numbers).
-    saturation_lower: [-40.0, -20.0]
-    saturation_upper: [40.0, 20.0]
     uncertainty_gain: 1.0                        # the MJCF's damping and friction as written
     disturbance_gain: 1.0                        # the wrench below as written
     # an external push on the payload, 2 N along +y for 0.5 s at t = 12 s (MuJoCo xfrc_applied)

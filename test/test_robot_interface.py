@@ -116,3 +116,18 @@ def test_stale_stop_sends_one_zero_command_then_silence_until_fresh() -> None:
     assert [stop.stale() for _ in range(5)] == [True, False, False, False, False]
     stop.fresh()
     assert stop.stale() is True and stop.stops == 2
+
+
+def test_the_robot_interface_needs_the_joints_named_and_n_2():
+    from dobc_ros.core.config import validate
+    from dobc_ros.core.errors import ConfigError
+
+    values, _ = validate({"robot_interface": "joint_states", "joints": ["a", "b"]})
+    assert values["joints"] == ["a", "b"] and values["joint_states_topic"] == "/joint_states"
+    assert values["command_topic"] == "/effort_controller/commands"
+    for over, needle in (({}, "needs joints"), ({"joints": ["a"]}, "needs joints"),
+                         ({"joints": ["a", "b"], "n": 3, "initial_state": [0.0] * 6, "k": [1.0, 2.0]}, "n = 2")):
+        with pytest.raises(ConfigError, match=needle):
+            validate({"robot_interface": "joint_states", **over})
+    with pytest.raises(ConfigError, match="one of dobc, joint_states"):
+        validate({"robot_interface": "ros2_control"})

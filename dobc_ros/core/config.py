@@ -78,8 +78,8 @@ SCHEMA: dict[str, ParamSpec] = {s.name: s for s in [
     _spec("managed", "bool", False, "Node suite: true starts the node as a ROS 2 managed (lifecycle) node, unconfigured: configure declares and validates its parameters and builds it, activate starts computing, deactivate stops (the controller publishes one zero command); false: it runs from the start, with no lifecycle interface.", (OBSERVER, CONTROLLER), True),
     # plant simulator
     _spec("initial_state", "double_array", [0.0, 0.1, -0.1, 0.1], "x(0) = [x_1; ...; x_n], length n*m.", (PLANT,), True, unit="state units"),
-    _spec("saturation_lower", "double_array", [-2.0, -1.5], "Lower ends of the actuator band, eq. (40) (= -u_i,min), length m. Unknown to the controller.", (PLANT,), unit="input units"),
-    _spec("saturation_upper", "double_array", [1.8, 1.2], "Upper ends of the actuator band, eq. (40) (= u_i,max), length m.", (PLANT,), unit="input units"),
+    _spec("saturation_lower", "double_array", [-2.0, -1.5], "Lower ends of the actuator band, eq. (40) (= -u_i,min), length m. Unknown to the controller, which applies it itself only with robot_interface joint_states (no simulator between it and the robot).", (PLANT, CONTROLLER), unit="input units"),
+    _spec("saturation_upper", "double_array", [1.8, 1.2], "Upper ends of the actuator band, eq. (40) (= u_i,max), length m.", (PLANT, CONTROLLER), unit="input units"),
     _spec("integration_step", "double", 0.001, "RK4 step H; the control period must be a whole number of steps.", (PLANT,), True, low=0.0, high=1.0, strict_low=True, unit="s"),
     _spec("uncertainty_gain", "double", 1.0, "Scales the model uncertainty dF(x) in the true plant.", (PLANT,), low=0.0, high=100.0),
     _spec("disturbance_gain", "double", 1.0, "Scales the external disturbance d(x, t) in the true plant.", (PLANT,), low=0.0, high=100.0),
@@ -122,7 +122,10 @@ SCHEMA: dict[str, ParamSpec] = {s.name: s for s in [
     _spec("true_plant", "string", "", "The plant the simulator steps; empty: plant itself. Any plant name, or mujoco (MuJoCo stepping mjcf_file), while plant stays the controller's model (e.g. urdf).", (PLANT,), True),
     _spec("urdf_file", "string", "", "plant urdf: path of the URDF of the nominal model (or give robot_description).", (PLANT, OBSERVER, CONTROLLER), True),
     _spec("robot_description", "string", "", "plant urdf: the URDF XML itself (as robot_state_publisher takes it), instead of urdf_file.", (PLANT, OBSERVER, CONTROLLER), True),
-    # `joints` (string_array) is dobc_ros.core.robots.JOINTS_SPEC, added here once nodes/common.py declares string arrays
+    _spec("joints", "string_array", [], "Robot plants (urdf, mujoco) and robot_interface joint_states: the controlled joints in order, m of them; x = [q; q'] in this order. Empty: every movable joint of the URDF (depth-first order), the actuated joints of the MJCF (actuator order); robot_interface joint_states needs them written out. An empty list in a parameters file (which rcl cannot type) is the default.", ALL, True),
+    _spec("robot_interface", "string", "dobc", "Node suite. dobc: the suite's own topics (state, command, ... in the namespace). joint_states: a robot's, ros2_control conventions: the state is sensor_msgs/JointState on joint_states_topic (joints matched by name, position -> x1, velocity -> x2), the controller sends the saturated torque as std_msgs/Float64MultiArray on command_topic, and the plant simulator plays the robot (docs/ROBOTS.md).", ALL, True, choices=("dobc", "joint_states")),
+    _spec("joint_states_topic", "string", "/joint_states", "robot_interface joint_states: the robot's JointState topic (joint_state_broadcaster's).", ALL, True),
+    _spec("command_topic", "string", "/effort_controller/commands", "robot_interface joint_states: the robot's effort command topic (Float64MultiArray, one torque per joint in joints order; forward_command_controller's).", (PLANT, CONTROLLER), True),
     _spec("gravity", "double_array", [0.0, 0.0, -9.81], "plant urdf: gravity in the URDF's root frame, 3 entries.", (PLANT, OBSERVER, CONTROLLER), True, unit="m/s^2"),
     _spec("mjcf_file", "string", "", "true_plant mujoco: path of the MJCF; one <motor> per joint of joints, in that order, and no other actuator.", (PLANT,), True),
     _spec("use_mjcf_timestep", "bool", False, "true_plant mujoco: true steps MuJoCo with the MJCF's <option timestep>; false overrides it with integration_step.", (PLANT,), True),
@@ -216,6 +219,8 @@ def load_params_file(path: str | Path | Sequence[str | Path], namespace: str = D
                 continue
             if pname not in SCHEMA:
                 raise ConfigError(f"config {where}: unknown parameter {pname!r} (given to {name})")
+            if value is None and SCHEMA[pname].kind == "string_array":
+                value = []  # rcl cannot type `[]` (NOT_SET): the node keeps its default, the empty list
             if node not in SCHEMA[pname].nodes:
                 undeclared.setdefault(pname, name)
                 continue

@@ -32,19 +32,12 @@ BUILTIN_PLANTS.update(ROBOT_PLANTS)
 
 
 def joints_spec() -> Any:
-    """The schema entry of ``joints`` (a :class:`.config.ParamSpec`, kind ``string_array``), the controlled joints in order.
+    """The schema entry of ``joints`` (a :class:`.config.ParamSpec`, kind ``string_array``), the controlled joints in
+    order: :data:`.config.SCHEMA` ``["joints"]``, declared by every node (an empty list means every movable joint of
+    the URDF in depth-first order and the MJCF's actuated joints in actuator order)."""
+    from .config import SCHEMA  # late: config imports this module
 
-    Not in :data:`.config.SCHEMA` yet: the nodes cannot declare a string array until
-    nodes/common.py maps ``string_array`` to ``PARAMETER_STRING_ARRAY`` (issue 13, phase 2),
-    and a parameter that no node declares cannot be in a parameter file. Until then a robot
-    plant takes every movable joint of the URDF in depth-first order and the MJCF's actuated
-    joints in actuator order (what an empty ``joints`` means).
-    """
-    from .config import CONTROLLER, OBSERVER, PLANT, REFERENCE, ParamSpec  # late: config imports this module
-
-    return ParamSpec("joints", "string_array", [], "Robot plants (urdf, mujoco): the controlled joints in order, m of "
-                     "them; x = [q; q'] in this order. Empty: every movable joint of the URDF (depth-first order), the "
-                     "actuated joints of the MJCF (actuator order).", (PLANT, OBSERVER, CONTROLLER, REFERENCE), True)
+    return SCHEMA["joints"]
 
 #: the parameters each robot plant's constructor takes from the parameter set
 URDF_PARAMETERS = ("urdf_file", "robot_description", "joints", "gravity")
@@ -130,6 +123,12 @@ def robot_cross_check(values: Mapping[str, Any], names: Iterable[str]) -> list[s
             raise ConfigError(f"plant {r!r} is a second-order (n = 2) mechanical plant; the parameters say n={n}")
         if values.get("joints") and len(values["joints"]) != m:
             raise ConfigError(f"joints must list m = {m} joint names for plant {r!r}, got {len(values['joints'])}")
+    if "robot_interface" in names and values["robot_interface"] == "joint_states":
+        if n != 2:
+            raise ConfigError(f"robot_interface joint_states carries q and q' (n = 2); the parameters say n={n}")
+        if len(values.get("joints") or []) != m:
+            raise ConfigError(f"robot_interface joint_states needs joints: the m = {m} controlled joint names in order "
+                              f"(the names the robot's JointState uses), got {list(values.get('joints') or [])}")
     if "gravity" in names and len(values["gravity"]) != 3:
         raise ConfigError(f"gravity must have 3 entries [m/s^2], got {len(values['gravity'])}")
     if "wrench" in names:

@@ -14,6 +14,14 @@ a steady-clock timer uses the newest inputs. A law that does not use Dhat (``use
 ``computed_torque`` scheme) never waits for it. Safe behaviour: with no new state for ``stale_after_periods``
 it stops commanding (the plant then applies zero input); with a stale or missing Dhat it uses Dhat = 0 and
 reports it; with a stale reference it holds the newest one.
+
+``robot_interface: joint_states`` (docs/ROBOTS.md): the state is the robot's JointState on
+``joint_states_topic`` (matched by the names in ``joints``); the controller saturates v itself into
+``[saturation_lower, saturation_upper]`` and sends u as a Float64MultiArray on ``command_topic``, exactly
+once per state sample (a re-sent state is answered again on the suite's topics only, so the robot can match
+commands to samples by order), and publishes ``applied_input`` (u) and ``state`` (the x it used) for
+echo, bags and ``bag export``. With no new state for ``stale_after_periods`` it sends zero torque ONCE and
+then nothing until a fresh state arrives (a robot must not be left with a held torque).
 """
 
 from __future__ import annotations
@@ -21,6 +29,7 @@ from __future__ import annotations
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 
 from dobc_ros.core.build import build_controller, controller_gains
 from dobc_ros.core.config import CONTROLLER, n_rules
@@ -28,8 +37,9 @@ from dobc_ros.core.errors import SingularGainError
 from dobc_ros.core.labels import reference_labels, state_labels, tracking_error_labels, vector_labels, weight_labels
 from dobc_ros.exit_codes import ExitCode
 from dobc_ros.nodes.common import DobcNode, run_nodes
+from dobc_ros.robot_interface import StaleStop, saturate_command, to_command
 from dobc_ros.ros.lifecycle import ManagedNode
-from dobc_ros.ros.topics import LOOP_QOS, TOPIC_COMMAND, TOPIC_DISTURBANCE, TOPIC_ERROR, TOPIC_REFERENCE, TOPIC_STATE, TOPIC_VIRTUAL, TOPIC_WEIGHTS
+from dobc_ros.ros.topics import LOOP_QOS, TOPIC_APPLIED, TOPIC_COMMAND, TOPIC_DISTURBANCE, TOPIC_ERROR, TOPIC_REFERENCE, TOPIC_STATE, TOPIC_VIRTUAL, TOPIC_WEIGHTS
 from dobc_ros.sync import BACKLOG_PERIODS, Input, Joined, Outcome
 
 GAIN_PARAMS = ("k", "gamma", "beta", "adaptation_gain", "delta")
@@ -55,11 +65,16 @@ class AdaptiveFuzzyControllerNode(DobcNode, ManagedNode):
         self.labels = {TOPIC_STATE: state_labels(n, m), TOPIC_REFERENCE: reference_labels(n, m),
                        TOPIC_DISTURBANCE: vector_labels("dhat", m), TOPIC_VIRTUAL: vector_labels("ur", m),
                        TOPIC_COMMAND: vector_labels("v", m), TOPIC_ERROR: tracking_error_labels(m),
-                       TOPIC_WEIGHTS: weight_labels(n_rules(self.values), m)}
+                       TOPIC_WEIGHTS: weight_labels(n_rules(self.values), m), TOPIC_APPLIED: vector_labels("u", m)}
+        # robot interface: the robot's command goes out first (the robot waits for it), then the suite's topics
+        self.robot_pub = self.create_publisher(Float64MultiArray, str(self.values["command_topic"]), LOOP_QOS) if self.robot else None
+        self.stale_stop = StaleStop()
         # command first: the plant waits for it; virtual_control next: the observer needs it at x_{k+1}
+        mirrored = (TOPIC_APPLIED, TOPIC_STATE) if self.robot else ()  # no simulator publishes them on a robot
         self.pubs = {name: self.create_publisher(JointState, name, LOOP_QOS)
-                     for name in (TOPIC_COMMAND, TOPIC_VIRTUAL, TOPIC_ERROR, TOPIC_WEIGHTS)}
-        for topic in (TOPIC_STATE, TOPIC_REFERENCE, TOPIC_DISTURBANCE):
+                     for name in (TOPIC_COMMAND, TOPIC_VIRTUAL, TOPIC_ERROR, TOPIC_WEIGHTS, *mirrored)}
+        self.subscribe_state(lambda msg: self.on_input(TOPIC_STATE, msg))
+        for topic in (TOPIC_REFERENCE, TOPIC_DISTURBANCE):
             self.create_subscription(JointState, topic, lambda msg, tp=topic: self.on_input(tp, msg), LOOP_QOS, raw=True)
         self.sync = self.join_strategy(TOPIC_STATE, INPUTS, backlog_periods=BACKLOG_PERIODS)
         self.sync.use(TOPIC_DISTURBANCE, self.ctrl.observer_active)
@@ -73,9 +88,12 @@ class AdaptiveFuzzyControllerNode(DobcNode, ManagedNode):
         """``deactivate`` (managed): one zero command, stamped with the last sample answered (none if none was)."""
         if self.sync.last is not None:
             self.pubs[TOPIC_COMMAND].publish(self.message(np.zeros(self.m), self.labels[TOPIC_COMMAND], self.sync.last))
+        if self.robot_pub is not None:  # the robot interface: zero torque, once
+            self.robot_pub.publish(to_command(Float64MultiArray(), np.zeros(self.m)))
 
     def on_input(self, topic: str, msg: bytes) -> None:
-        sample = self.receive(topic, msg, self.labels[topic], (self.n + 1, self.m) if topic == TOPIC_REFERENCE else None)
+        sample = (self.receive_state(msg) if topic == TOPIC_STATE else
+                  self.receive(topic, msg, self.labels[topic], (self.n + 1, self.m) if topic == TOPIC_REFERENCE else None))
         if sample is not None:
             self.act(self.sync.offer(topic, sample, self.now()))
 
@@ -88,8 +106,14 @@ class AdaptiveFuzzyControllerNode(DobcNode, ManagedNode):
             for topic, msg in self.last_msgs:
                 self.pubs[topic].publish(msg)  # a re-sent state: repeat our answer
         elif out is Outcome.TRIGGER_STALE:
-            self.status(DiagnosticStatus.ERROR, f"no state for more than {self.values['stale_after_periods']} periods: "
-                                                "not commanding")
+            periods = self.values["stale_after_periods"]
+            if self.robot_pub is None:
+                self.status(DiagnosticStatus.ERROR, f"no state for more than {periods} periods: not commanding")
+            else:
+                if self.stale_stop.stale():  # once; then silence until a fresh state is computed
+                    self.robot_pub.publish(to_command(Float64MultiArray(), np.zeros(self.m)))
+                self.status(DiagnosticStatus.ERROR, f"no state for more than {periods} periods: zero torque sent once, "
+                                                    "not commanding")
         elif isinstance(out, Joined):
             if not self.params.lockstep:
                 problems = [PROBLEMS[t] for t in (TOPIC_DISTURBANCE, TOPIC_REFERENCE) if t in out.stale]
@@ -122,6 +146,11 @@ class AdaptiveFuzzyControllerNode(DobcNode, ManagedNode):
         values = {TOPIC_COMMAND: lambda: out.v, TOPIC_VIRTUAL: lambda: out.ur,
                   TOPIC_ERROR: lambda: np.concatenate((out.signals.E[0], out.signals.es)),
                   TOPIC_WEIGHTS: lambda: np.concatenate(([np.linalg.norm(W)], W.ravel()))}
+        if self.robot_pub is not None:  # the robot interface: u = sat(v), eq. (40), sent once per sample
+            u = saturate_command(out.v, self.values["saturation_lower"], self.values["saturation_upper"])
+            self.robot_pub.publish(to_command(Float64MultiArray(), u))
+            self.stale_stop.fresh()
+            values.update({TOPIC_APPLIED: lambda: u, TOPIC_STATE: lambda: x})
         # real time: the monitor topics only while someone listens (volatile: a message with no subscriber reaches
         # no one); lockstep: always (a recorder the graph shows may not be matched to this writer yet)
         self.last_msgs = [(topic, self.message(values[topic](), self.labels[topic], s)) for topic, pub in self.pubs.items()

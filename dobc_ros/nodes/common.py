@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -13,12 +13,14 @@ from rclpy.node import Node
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
 
+from dobc_ros.core.labels import state_labels
 from dobc_ros.messages import MessageError
+from dobc_ros.robot_interface import from_joint_state
 from dobc_ros.ros.diagnostics import Diagnostics
 from dobc_ros.ros.executor import make_executor, plain_callback, run_nodes, spin_until
 from dobc_ros.ros.lifecycle import ManagedNode
 from dobc_ros.ros.parameters import NodeParameters
-from dobc_ros.ros.topics import DIAGNOSTICS_QOS, LOOP_QOS
+from dobc_ros.ros.topics import DIAGNOSTICS_QOS, LOOP_QOS, TOPIC_STATE
 from dobc_ros.ros.wire import JointStateCodec, decode_any
 from dobc_ros.sync import Input, LockstepJoin, LoopTiming, Now, RealtimeJoin, Sample
 
@@ -100,6 +102,32 @@ class DobcNode(Node):
     def message(self, values: np.ndarray, labels: Sequence[str], stamp_ns: int) -> bytes:
         """A serialised JointState with ``values`` stamped ``stamp_ns``, for ``publish`` (:mod:`dobc_ros.ros.wire`)."""
         return self.codec(labels).encode(values, stamp_ns)
+
+    @property
+    def robot(self) -> bool:
+        """``robot_interface: joint_states``: the state is a robot's JointState, matched by the names in ``joints``."""
+        return self.values.get("robot_interface") == "joint_states"
+
+    def subscribe_state(self, callback: Callable[[Any], None]) -> Any:
+        """The state's subscription: ``state`` (the suite's layout, taken raw) or the robot's ``joint_states_topic``
+        (message objects: a robot's JointState may carry any joints in any order)."""
+        if self.robot:
+            return self.create_subscription(JointState, str(self.values["joint_states_topic"]), callback, LOOP_QOS)
+        return self.create_subscription(JointState, TOPIC_STATE, callback, LOOP_QOS, raw=True)
+
+    def receive_state(self, msg: Any) -> Sample | None:
+        """The state sample x (2 m,) of a message on :meth:`subscribe_state`'s topic, None if refused (counted
+        under ``state``, with the cause: a robot's message is matched by joint name, docs/ROBOTS.md)."""
+        if not self.robot:
+            return self.receive(TOPIC_STATE, msg, state_labels(self.n, self.m))
+        if isinstance(self, ManagedNode) and self.ignores(TOPIC_STATE):
+            return None  # a managed node that is not active: counted on /diagnostics
+        try:
+            stamp, x = from_joint_state(msg, self.values["joints"])
+        except MessageError as exc:
+            self.diag.reject(TOPIC_STATE, str(exc))
+            return None
+        return Sample(stamp, x, time.monotonic())
 
     def finish(self, code: int) -> None:
         """Stop spinning once what was published is acknowledged (up to 1 s); the process exits with ``code``."""

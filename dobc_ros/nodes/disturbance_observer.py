@@ -11,7 +11,8 @@ Lockstep: on state x_k, once the drive of sample k-1 has arrived (it may come be
 Dhat_k. Real time, ``realtime_trigger: sample`` (default): on the arrival of x_k, with the newest fresh drive;
 ``timer``: a steady-clock timer uses the newest state and drive. In both, with no new state for
 ``stale_after_periods`` it stops publishing and reports it (the controller then falls back to Dhat = 0), and
-without a fresh drive it holds the estimate.
+without a fresh drive it holds the estimate. With ``robot_interface: joint_states`` the state is the robot's
+JointState on ``joint_states_topic`` (matched by the names in ``joints``, docs/ROBOTS.md).
 """
 
 from __future__ import annotations
@@ -48,20 +49,20 @@ class DisturbanceObserverNode(DobcNode, ManagedNode):
         self.labels = {TOPIC_STATE: state_labels(self.n, self.m), self.drive_topic: vector_labels(prefix, self.m)}
         self.dhat_labels = vector_labels("dhat", self.m)
         self.pub = self.create_publisher(JointState, TOPIC_DISTURBANCE, LOOP_QOS)
-        for topic in self.labels:
-            self.create_subscription(JointState, topic, lambda msg, tp=topic: self.on_input(tp, msg), LOOP_QOS)
+        self.subscribe_state(lambda msg: self.on_input(TOPIC_STATE, msg))
+        self.create_subscription(JointState, self.drive_topic, lambda msg: self.on_input(self.drive_topic, msg), LOOP_QOS, raw=True)
         # the drive of sample k-1 moves the estimate to k; real time: never waited for, dropped when stale
         self.sync = self.join_strategy(TOPIC_STATE, [Input(self.drive_topic, lag=1, wait=False, required=False)])
         self.prev: tuple[int, np.ndarray] | None = None  # the last processed state sample
-        self.last_msg: JointState | None = None
+        self.last_msg: bytes | None = None
         #: the estimate held while no drive comes (published as is: re-deriving it from zhat + K x_n each sample
         #: would let it drift by rounding)
         self.held: np.ndarray | None = None
         if self.sync.uses_timer:
             self.create_timer(self.T, self.on_tick, clock=self.steady)
 
-    def on_input(self, topic: str, msg: JointState) -> None:
-        sample = self.receive(topic, msg, self.labels[topic])
+    def on_input(self, topic: str, msg: bytes) -> None:
+        sample = self.receive_state(msg) if topic == TOPIC_STATE else self.receive(topic, msg, self.labels[topic])
         if sample is not None:
             self.act(self.sync.offer(topic, sample, self.now()))
 

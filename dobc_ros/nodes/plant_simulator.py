@@ -12,6 +12,14 @@ command is older than ``stale_after_periods``. The plant's time is locked to the
 stamped t0 + k T (never ahead of the wall clock), and a tick that comes late advances every period that has
 passed with the input held (a physical plant behind a zero-order hold), so stamps, t and y_d(t) agree.
 
+``robot_interface: joint_states`` (and :mod:`dobc_ros.nodes.mujoco_robot`, this class with the interface
+fixed): the simulator is a robot (docs/ROBOTS.md). It publishes JointState on ``joint_states_topic``
+(name = ``joints``, position, velocity, effort) instead of ``state``, takes the Float64MultiArray on
+``command_topic`` instead of ``command`` (saturated again here: the limits are the robot's), publishes no
+``applied_input`` (the controller does). Lockstep: the first command after publishing sample k answers k
+(:class:`dobc_ros.robot_interface.CommandOrder`). Real time: the newest command is held, zero before the first
+(:class:`dobc_ros.robot_interface.CommandHold`, as forward_command_controller holds it).
+
 Exit codes (:class:`dobc_ros.exit_codes.ExitCode`): OK finished (``stop_time``) or stopped, ERROR bad
 parameters, DIVERGED.
 """
@@ -24,34 +32,56 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 
 from dobc_ros.core.build import build_plant
-from dobc_ros.core.config import PLANT
+from dobc_ros.core.config import PLANT, cross_check
 from dobc_ros.core.errors import DivergenceError
 from dobc_ros.core.labels import state_labels, vector_labels
 from dobc_ros.core.step import build_plant_stepper
 from dobc_ros.exit_codes import ExitCode
-from dobc_ros.messages import ns_to_stamp
+from dobc_ros.messages import MessageError, ns_to_stamp
 from dobc_ros.nodes.common import DobcNode, run_nodes
-from dobc_ros.ros.topics import CLOCK_QOS, LOOP_QOS, TOPIC_APPLIED, TOPIC_CLOCK, TOPIC_COMMAND, TOPIC_STATE, peers_matched
+from dobc_ros.robot_interface import CommandHold, CommandOrder, from_command, to_joint_state
+from dobc_ros.ros.topics import CLOCK_QOS, LOOP_QOS, TOPIC_APPLIED, TOPIC_CLOCK, TOPIC_COMMAND, TOPIC_STATE, peers_matched, recorders_matched
 from dobc_ros.sync import PlantLockstep, PlantRealtime, Sample, StartGate
 
 
 class PlantSimulator(DobcNode):
     """The plant node; see the module docstring."""
 
+    #: a subclass that is a robot fixes the interface (:mod:`dobc_ros.nodes.mujoco_robot`); None: the parameter
+    INTERFACE: str | None = None
+
+    def check_plant(self) -> None:
+        """A subclass's conditions on the parameters, checked before the plant is built (none here)."""
+
     def __init__(self) -> None:
         super().__init__(PLANT)
         v = self.values
+        if self.INTERFACE is not None:
+            v["robot_interface"] = self.INTERFACE
+            cross_check(v, self.params.specs)  # joints must name the m joints
+        self.check_plant()
         self.plant = build_plant(v)
         self.stepper = build_plant_stepper(v, self.plant)
         self.x = np.asarray(v["initial_state"], dtype=float)
         self.k = 0
         self.stop_k = int(round(v["stop_time"] / self.T)) if v["stop_time"] > 0 else None
         self.labels = dict(x=state_labels(self.n, self.m), v=vector_labels("v", self.m), u=vector_labels("u", self.m))
-        self.pub_state = self.create_publisher(JointState, TOPIC_STATE, LOOP_QOS)
-        self.pub_applied = self.create_publisher(JointState, TOPIC_APPLIED, LOOP_QOS)
-        self.create_subscription(JointState, TOPIC_COMMAND, self.on_command, LOOP_QOS, raw=True)
+        self.order, self.hold = CommandOrder(), CommandHold(np.zeros(self.m))
+        if self.robot:
+            self.joints = [str(j) for j in v["joints"]]
+            self.pub_state = self.create_publisher(JointState, str(v["joint_states_topic"]), LOOP_QOS)
+            self.pub_applied = None
+            self.create_subscription(Float64MultiArray, str(v["command_topic"]), self.on_robot_command, LOOP_QOS)
+            self.get_logger().info(f"robot interface: JointState on {v['joint_states_topic']} (joints {', '.join(self.joints)}), "
+                                   f"Float64MultiArray on {v['command_topic']}")
+        else:
+            self.pub_state = self.create_publisher(JointState, TOPIC_STATE, LOOP_QOS)
+            self.pub_applied = self.create_publisher(JointState, TOPIC_APPLIED, LOOP_QOS)
+            self.create_subscription(JointState, TOPIC_COMMAND, self.on_command, LOOP_QOS, raw=True)
+        self.u = np.zeros(self.m)  # the input applied over the last period (a robot's effort without MuJoCo)
         self.gate = StartGate()
         self.t0_ns, self._t0_wall = 0, time.monotonic()
         self.sync: PlantLockstep | PlantRealtime
@@ -73,7 +103,12 @@ class PlantSimulator(DobcNode):
         """Publish the current sample: ``state`` first (the loop's critical path), then ``/clock`` (lockstep)."""
         s = self.stamp()
         self.sync.sending(s, time.monotonic())
-        self.pub_state.publish(self.message(self.x, self.labels["x"], s))
+        if self.robot:
+            effort = getattr(self.stepper, "effort", lambda: self.u)()
+            self.order.published(s)
+            self.pub_state.publish(to_joint_state(JointState(), self.joints, self.x, effort, s))
+        else:
+            self.pub_state.publish(self.message(self.x, self.labels["x"], s))
         if self.params.lockstep:
             msg = ClockMsg()
             ns_to_stamp(s, msg.clock)
@@ -97,7 +132,7 @@ class PlantSimulator(DobcNode):
         u = self.stepper.apply(v)
         applied = self.message(u, self.labels["u"], self.stamp())
         if self.stop_k is not None and self.k >= self.stop_k:
-            self.pub_applied.publish(applied)
+            self.publish_applied(applied)
             sync = self.sync
             early = f" ({self.timing.ticks} ticks, {sync.early_ticks} early ticks held)" if isinstance(sync, PlantRealtime) else ""
             self.get_logger().info(f"stop_time reached at t={self.k * self.T:.6g} s after {self.k} steps{early}")
@@ -109,18 +144,45 @@ class PlantSimulator(DobcNode):
             try:
                 self.stepper.check(t + self.T, x_next, self.labels["x"])
             except DivergenceError as exc:
-                self.pub_applied.publish(applied)
+                self.publish_applied(applied)
                 self.get_logger().error(str(exc))
                 self.status(DiagnosticStatus.ERROR, str(exc))
                 self.finish(ExitCode.DIVERGED)
                 return
-            self.x, self.k = x_next, self.k + 1
+            self.x, self.k, self.u = x_next, self.k + 1, u
         self.publish_state()
-        self.pub_applied.publish(applied)
+        self.publish_applied(applied)
+
+    def publish_applied(self, msg: JointState) -> None:
+        """``applied_input`` (the suite's layout; on the robot interface the controller publishes it)."""
+        if self.pub_applied is not None:
+            self.pub_applied.publish(msg)
 
     def peers_matched(self) -> bool:
-        """Start condition: see :func:`dobc_ros.ros.topics.peers_matched`."""
-        return peers_matched(self, self.pub_state, int(self.values["start_after_subscribers"]))
+        """Start condition: see :func:`dobc_ros.ros.topics.peers_matched`; a robot: ``start_after_subscribers``
+        subscribers on its JointState topic and a publisher on its command topic."""
+        need = int(self.values["start_after_subscribers"])
+        if self.robot:
+            return (self.pub_state.get_subscription_count() >= need
+                    and (need == 0 or self.count_publishers(str(self.values["command_topic"])) >= 1)
+                    and recorders_matched(self, need - 3))
+        return peers_matched(self, self.pub_state, need)
+
+    def on_robot_command(self, msg: Float64MultiArray) -> None:
+        """The robot interface's command: lockstep, the answer to the waiting sample; real time, held."""
+        try:
+            u = from_command(msg, self.m)
+        except MessageError as exc:
+            self.diag.reject("command", str(exc))
+            return
+        if not self.params.lockstep:
+            self.diag.accept("command")
+            self.hold.offer(u, time.monotonic())
+        elif not self.gate.started or self.order.answer() is None:
+            self.diag.reject("command", f"command without a state sample: none waits (sample {self.stamp()} ns)")
+        else:
+            self.diag.accept("command")
+            self.step(u)
 
     def on_command(self, msg: bytes) -> None:
         sample = self.receive(TOPIC_COMMAND, msg, self.labels["v"])
@@ -157,6 +219,12 @@ class PlantSimulator(DobcNode):
         periods = sync.periods_due(time.monotonic() - self._t0_wall, self.k)
         if periods == 0:
             return  # an early tick (after a late one, the timer fires its missed calls back to back): held
+        if self.robot:  # the newest command, held (a robot's forward_command_controller)
+            now = self.now()
+            self.timing.tick(now.mono)
+            self.timing.ages.observe("command", self.hold.age(now.mono), now)
+            self.step(self.hold.input(), periods)
+            return
         cmd: Sample | None = sync.input_for(self.now())
         if cmd is None and self.k > 0:
             self.status(DiagnosticStatus.WARN, f"no command for more than {self.values['stale_after_periods']} "

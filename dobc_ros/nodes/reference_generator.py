@@ -6,7 +6,8 @@ Publishes ``reference`` with labels ``ydk_j`` (k-th derivative of output j), fro
 Lockstep: answers each ``state`` sample x_k with y_d(t_k), stamped t_k. Real time, ``realtime_trigger:
 sample`` (default): answers each state sample stamped s with y_d(s - t0), stamped s; ``timer``: a
 steady-clock timer publishes y_d(now - t0), stamped now. t0 is the stamp of the first state received (the
-plant's t = 0). Reference parameters may change during a run; they apply from the next sample.
+plant's t = 0). Reference parameters may change during a run; they apply from the next sample. With
+``robot_interface: joint_states`` the state samples are the robot's JointState on ``joint_states_topic``.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ class ReferenceGenerator(DobcNode):
         self.labels = reference_labels(self.n, self.m)
         self.state_labels = state_labels(self.n, self.m)
         self.pub = self.create_publisher(JointState, TOPIC_REFERENCE, LOOP_QOS)
-        self.state_sub = self.create_subscription(JointState, TOPIC_STATE, self.on_state, LOOP_QOS, raw=True)
+        self.state_sub = self.subscribe_state(self.on_state)
         self.sync = self.join_strategy(TOPIC_STATE, [], timed=False)
         self.t0: int | None = None
         self.last_msg: bytes | None = None
@@ -51,7 +52,7 @@ class ReferenceGenerator(DobcNode):
         self.sync.answered(stamp_ns)
 
     def on_state(self, msg: bytes) -> None:
-        sample = self.receive(TOPIC_STATE, msg, self.state_labels)
+        sample = self.receive_state(msg)
         if sample is None:
             return
         out = self.sync.offer(TOPIC_STATE, sample, self.now())

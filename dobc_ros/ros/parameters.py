@@ -26,7 +26,7 @@ from dobc_ros.core.errors import ConfigError
 
 _KIND_TO_TYPE = {"double": ParameterType.PARAMETER_DOUBLE, "integer": ParameterType.PARAMETER_INTEGER,
                  "string": ParameterType.PARAMETER_STRING, "bool": ParameterType.PARAMETER_BOOL,
-                 "double_array": ParameterType.PARAMETER_DOUBLE_ARRAY}
+                 "double_array": ParameterType.PARAMETER_DOUBLE_ARRAY, "string_array": ParameterType.PARAMETER_STRING_ARRAY}
 _BIG = sys.float_info.max
 
 
@@ -163,8 +163,10 @@ class NodeParameters:
                     ignore = True
                 except ConfigError:
                     pass
+            if spec.kind == "string_array" and not default:
+                default = Parameter.Type.STRING_ARRAY  # rclpy types [] as a byte array: declare the type, no value
             p = self.node.declare_parameter(name, default, descriptor_for(spec), ignore_override=ignore)
-            self.values[name] = coerce(spec, _value_of(p))
+            self.values[name] = coerce(spec, _value_of(p) if p.type_ != Parameter.Type.NOT_SET else spec.default)
 
     def _coerce_numbers(self, params: list[Parameter]) -> list[Parameter]:
         """pre-set: an integer literal for a double parameter (``param set gamma 60``) becomes a double."""
@@ -191,7 +193,7 @@ class NodeParameters:
                 continue  # not ours (e.g. use_sim_time): leave it to rclpy
             if spec.read_only and not self._declaring:
                 raise ConfigError(f"{p.name} is read-only (structural); restart the node to change it")
-            value = coerce(spec, _value_of(p))
+            value = coerce(spec, _value_of(p) if p.type_ != Parameter.Type.NOT_SET else spec.default)
             check_scalar(spec, value)
             changes[p.name] = value
         return changes

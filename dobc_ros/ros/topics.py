@@ -37,4 +37,21 @@ def peers_matched(node: Any, state_publisher: Any, need: int) -> bool:
     ns = node.get_namespace().rstrip("/")
     if node.count_publishers(f"{ns}/{TOPIC_COMMAND}") < 1:
         return False
-    return all(node.count_subscribers(f"{ns}/{t}") >= max(0, need - 3) for t in LOOP_TOPICS)
+    return recorders_matched(node, need - 3)
+
+
+#: the loop's nodes besides the plant: their own subscriptions to loop topics are not recorders
+LOOP_NODES = ("disturbance_observer", "adaptive_fuzzy_controller", "reference_generator")
+
+
+def recorders_matched(node: Any, count: int) -> bool:
+    """Every loop topic of ``node``'s namespace has ``count`` subscribers besides the :data:`LOOP_NODES`.
+
+    Counted by node name: with a plain count the controller's own subscription to ``disturbance_estimate`` (or
+    the observer's to ``virtual_control``) stands in for a recorder that has not discovered the topic yet, and
+    the recording misses the run's first samples (seen: the first 58-60 ms, and ~470 ms, at load 8-15)."""
+    if count <= 0:
+        return True
+    ns = node.get_namespace().rstrip("/")
+    return all(sum(1 for info in node.get_subscriptions_info_by_topic(f"{ns}/{t}") if info.node_name not in LOOP_NODES) >= count
+               for t in LOOP_TOPICS)
