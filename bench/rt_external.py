@@ -240,7 +240,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--transient", type=float, default=2.0, help="s excluded from the RMS (as bench/realtime_tracking.py)")
     ap.add_argument("--variant", action="append", default=[], metavar="LABEL[:KEY=VAL,...]",
                     help="environment of a variant (tree=PATH: that source tree first on PYTHONPATH); default: 'here'")
-    ap.add_argument("--set", action="append", default=[], metavar="PARAM=YAML", help="extra parameter for every node")
+    ap.add_argument("--set", action="append", default=[], metavar="PARAM=YAML", help="extra parameter for every node (also in a node's own section that sets it)")
     ap.add_argument("--domain-id", type=int, default=214)
     ap.add_argument("--json", type=Path)
     a = ap.parse_args(argv)
@@ -257,6 +257,10 @@ def main(argv: list[str] | None = None) -> int:
         with tempfile.TemporaryDirectory(prefix="dobc-bench-rtx-") as tmp:
             for rate in a.rates:
                 cfg = config_with(a.config, Path(tmp) / f"rate{rate:g}.yaml", control_rate=float(rate), **extra)
+                doc = yaml.safe_load(cfg.read_text())  # --set also where a node's own section sets the name
+                for section in doc.values():
+                    section["ros__parameters"].update({k: v for k, v in extra.items() if k in section["ros__parameters"]})
+                cfg.write_text(yaml.safe_dump(doc))
                 values = validate(load_params_file(cfg))[0]
                 sim = simulate(values, "sampled", a.duration)
                 e = sim.column("e")[sim.data[:, 0] >= a.transient]

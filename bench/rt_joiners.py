@@ -170,10 +170,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--config", type=Path, default=CONFIG)
     ap.add_argument("--layout", choices=["composed", "processes"], default="composed")
     ap.add_argument("--rate", type=float, default=200.0)
-    ap.add_argument("--duration", type=float, default=32.0)
+    ap.add_argument("--duration", type=float, default=40.0)
     ap.add_argument("--joins", type=int, default=10)
     ap.add_argument("--first-join", type=float, default=4.0, help="s after dobc-launch started")
-    ap.add_argument("--life", type=float, default=2.5,
+    ap.add_argument("--life", type=float, default=4.0,
                     help="s each joiner lives (on a loaded machine a Python tool needs ~1-2 s to import and discover)")
     ap.add_argument("--kinds", nargs="+", default=list(KINDS), choices=KINDS)
     ap.add_argument("--repeats", type=int, default=3)
@@ -182,13 +182,16 @@ def main(argv: list[str] | None = None) -> int:
                     help="exit 1 if the median extra missed ticks exceed this [percentage points] (the goal: 0.5)")
     ap.add_argument("--chrt", type=int, default=0, metavar="PRIO",
                     help="run the loop (and the observer) SCHED_FIFO at PRIO, as rt_external's chrt= variant; joiners stay SCHED_OTHER")
+    ap.add_argument("--no-baseline", action="store_true", help="only the runs with joiners (the live test)")
+    ap.add_argument("--tree", help="another source tree first on PYTHONPATH (as rt_external's tree= variant)")
     ap.add_argument("--domain-id", type=int, default=213)
     ap.add_argument("--json", type=Path)
     a = ap.parse_args(argv)
     header(f"rt_joiners: {a.layout} at {a.rate:g} Hz{f', SCHED_FIFO {a.chrt}' if a.chrt else ''}, {a.duration:g} s per run, {a.joins} joins ({a.kinds}), {a.repeats} repeats")
     obs = Observer(a.domain_id)
     watch = StaleWatch(obs)
-    every = max(a.life + 0.5, (a.duration - a.first_join - 1.0) / max(a.joins, 1))
+    env_extra = ({"chrt": str(a.chrt)} if a.chrt else {}) | ({"tree": a.tree} if a.tree else {})
+    every = max(1.0, (a.duration - a.first_join - 1.0) / max(a.joins, 1))
     runs: dict[str, list[dict[str, Any]]] = {"without": [], "with": []}
     try:
         with tempfile.TemporaryDirectory(prefix="dobc-bench-join-") as tmp:
@@ -198,7 +201,8 @@ def main(argv: list[str] | None = None) -> int:
             e = sim.column("e")[sim.data[:, 0] >= a.transient]
             sim_rms = np.sqrt(np.mean(e ** 2, axis=0))
             for rep in range(a.repeats):
-                for kind in (("without", "with") if rep % 2 == 0 else ("with", "without")):
+                order = ("without", "with") if rep % 2 == 0 else ("with", "without")
+                for kind in (("with",) if a.no_baseline else order):
                     logdir = Path(tmp) / f"log-{kind}-{rep}"
                     joiners = Joiners(ros_env(a.domain_id), Path(tmp), a.joins if kind == "with" else 0, a.first_join, every, a.life,
                                       tuple(a.kinds))
@@ -206,7 +210,7 @@ def main(argv: list[str] | None = None) -> int:
                     t_start = time.time()
                     try:
                         r = run_once(obs, cfg, a.duration, a.domain_id, a.layout == "composed",
-                                     {"chrt": str(a.chrt)} if a.chrt else {}, logdir, during=joiners)
+                                     env_extra, logdir, during=joiners)
                     finally:
                         joiners.close()
                     r.update(figures(obs, values, a.duration, a.transient, sim_rms, r["code"] == 0))
@@ -228,8 +232,9 @@ def main(argv: list[str] | None = None) -> int:
                               f"stop in {until - float(m.group(1)) if m else float('nan'):.3f} s:", t, flush=True)
     finally:
         obs.close()
-    extra = [100.0 * (w["ticks_seen"] - j["ticks_seen"]) for w, j in zip(runs["without"], runs["with"])]
-    extra_ans = [100.0 * (w["answered"] - j["answered"]) for w, j in zip(runs["without"], runs["with"])]
+    runs = {k: v for k, v in runs.items() if v}
+    extra = [100.0 * (w["ticks_seen"] - j["ticks_seen"]) for w, j in zip(runs.get("without", []), runs["with"])]
+    extra_ans = [100.0 * (w["answered"] - j["answered"]) for w, j in zip(runs.get("without", []), runs["with"])]
     print("\n| joiners | runs (exit 0) | ticks seen [%] min / med / max | answered [%] | p99 [ms] med | RMS / sampled med | "
           "watchdog trips per run | stale_since set per run | load min / max |")
     print("|---|---|---|---|---|---|---|---|---|")
@@ -241,7 +246,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{mmm([100 * r['answered'] for r in rows])} | {statistics.median(r['latency_ms']['p99'] for r in rows):.3f} | "
               f"{statistics.median(r['rms_ratio'] for r in rows):.3f} | {[len(r['trips']) for r in rows]} | "
               f"{[len(r['stale']) for r in rows]} | {min(loads):.1f} / {max(loads):.1f} |")
-    med_extra = statistics.median(extra)
+    med_extra = statistics.median(extra) if extra else float("nan")
     print(f"\nextra missed ticks with joiners (without - with, per repeat) [percentage points]: {[round(x, 3) for x in extra]}, "
           f"median {med_extra:.3f}; extra unanswered: {[round(x, 3) for x in extra_ans]}")
     if a.json:

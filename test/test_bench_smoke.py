@@ -58,6 +58,21 @@ def test_realtime_tracking_smoke(tmp_path):
     assert "| sample |" in out and "| timer |" in out and "| dobc-sim sampled |" in out and (tmp_path / "rt.png").exists()
 
 
+@pytest.mark.timeout(300)
+def test_rt_external_smoke(tmp_path):
+    out = _run("rt_external.py", "--layouts", "composed", "processes", "--rates", "100", "--duration", "1.5", "--repeats", "1",
+               "--skip", "0.5", "--transient", "0.5", "--domain-id", DOMAIN, "--json", str(tmp_path / "rt.json"))
+    assert "| here composed 100 |" in out and "| here processes 100 |" in out, out
+    assert set(json.loads((tmp_path / "rt.json").read_text())["summary"]) == {"here composed 100", "here processes 100"}
+
+
+@pytest.mark.timeout(300)
+def test_rt_joiners_smoke():
+    out = _run("rt_joiners.py", "--rate", "100", "--duration", "6", "--joins", "1", "--first-join", "2", "--life", "2",
+               "--repeats", "1", "--domain-id", DOMAIN)
+    assert "| without |" in out and "| with |" in out and "extra missed ticks" in out, out
+
+
 def test_core_parts_smoke():
     out = _run("core_parts.py", "--repeats", "1", "--scale", "0.01")
     assert "| ctrl.law" in out and "| write_csv" in out
