@@ -87,6 +87,18 @@ def transition(client, label: str) -> tuple[bool, str]:
     return set_state(client, label)
 
 
+def lockstep_stamps(cmds: list[tuple[int, np.ndarray]]) -> list[int]:
+    """The stamps of lockstep commands, each once: a command may repeat only as the same answer again (the plant
+    re-sent its state before our answer reached it: README, lockstep), never with other values."""
+    out: list[int] = []
+    for i, (s, v) in enumerate(cmds):
+        if out and s == out[-1]:
+            assert np.array_equal(v, cmds[i - 1][1]), f"stamp {s} answered twice with different commands"
+            continue
+        out.append(s)
+    return out
+
+
 def test_transitions_drive_the_lockstep_loop(tmp_path, watcher_factory):
     with Processes(logdir=tmp_path) as procs:
         w = watcher_factory(procs.domain_id)
@@ -111,7 +123,7 @@ def test_transitions_drive_the_lockstep_loop(tmp_path, watcher_factory):
         # activate: the lockstep loop runs, one command per period from x_0 on
         assert transition(o, "activate")[0] and transition(c, "activate") == (True, "active [3]")
         assert w.spin_until(lambda: len(w.got["command"]) >= 300, 60), procs.log("plant_simulator")
-        stamps = [s for s, _ in w.got["command"]]
+        stamps = lockstep_stamps(w.got["command"])
         assert stamps[0] == 0 and np.all(np.diff(stamps) == T_NS), "lockstep commands: 0, T, 2T ... without a gap"
         assert np.all([np.any(v != 0) for _, v in w.got["command"]])
 
@@ -136,7 +148,7 @@ def test_transitions_drive_the_lockstep_loop(tmp_path, watcher_factory):
         # activate again: the loop resumes at the sample it paused at
         assert transition(o, "activate")[0] and transition(c, "activate")[0]
         assert w.spin_until(lambda: len(w.got["command"]) >= n_cmd + 100, 60), procs.log("adaptive_fuzzy_controller")
-        resumed = [s for s, v in w.got["command"][n_cmd:]]
+        resumed = lockstep_stamps(w.got["command"][n_cmd:])
         assert resumed[0] == paused_at + T_NS and np.all(np.diff(resumed) == T_NS)
 
         # cleanup: back to unconfigured, the controller's loop endpoints are gone
