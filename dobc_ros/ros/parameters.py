@@ -163,8 +163,12 @@ class NodeParameters:
                     ignore = True
                 except ConfigError:
                     pass
-            if spec.kind == "string_array" and not default:
-                default = Parameter.Type.STRING_ARRAY  # rclpy types [] as a byte array: declare the type, no value
+            if spec.kind == "string_array" and not default and override is not None:
+                # rclpy types [] as a byte array: declare the type and take the given value. Without a given
+                # value it stays [] (a byte array to rclpy): a parameter declared by type alone is uninitialised,
+                # and one uninitialised name makes the get_parameters service answer nothing for a whole request
+                # (`param dump`), and a read-only one cannot be set afterwards
+                default = Parameter.Type.STRING_ARRAY
             p = self.node.declare_parameter(name, default, descriptor_for(spec), ignore_override=ignore)
             self.values[name] = coerce(spec, _value_of(p) if p.type_ != Parameter.Type.NOT_SET else spec.default)
 
