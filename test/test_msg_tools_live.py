@@ -128,7 +128,11 @@ def test_echo_once_prints_the_first_samples_exactly(tmp_path):
         start_nodes(procs)
         for name, (extra, _) in expected.items():
             start_split(procs, f"echo_{name}", tool("topic", "echo", f"dobc/{name}", "--once", "--timeout", "40", *extra))
-        # the plant starts once the echo of state is matched and the topics nobody else reads have a reader
+        # the plant starts once the echo of state is matched and every loop topic has a reader besides the loop's
+        # nodes (start_after_subscribers = 4: one recorder); the echoes are four of those readers, a plain
+        # subscriber takes the other loop topics
+        procs.start("other_readers", helper("subscribe", "/dobc/reference", "/dobc/disturbance_estimate",
+                                            "/dobc/virtual_control", "/dobc/command"))
         waited = run(procs, helper("wait-subscribers", "/dobc/state", "4", "40"), timeout=60)
         assert waited.returncode == 0, waited.stdout + waited.stderr
         start_plant(procs, subscribers=4)
@@ -329,6 +333,13 @@ def _helper_main(argv: list[str]) -> int:
                     print(f"{topic}: {node.count_subscribers(topic)} subscribers", flush=True)
                     return 1
                 time.sleep(0.05)
+            return 0
+        if mode == "subscribe":  # a plain reader of the JointState topics given
+            from sensor_msgs.msg import JointState
+
+            for t in argv[1:]:
+                node.create_subscription(JointState, t, lambda _m: None, 100)  # the node keeps them
+            rclpy.spin(node)
             return 0
         from std_msgs.msg import Int64
 
