@@ -370,10 +370,13 @@ def cross_check(values: Mapping[str, Any], names: Iterable[str], changed: Iterab
     warnings: list[str] = []
     if "initial_state" in names and due("initial_state", "n", "m"):
         _require_len(values, "initial_state", n * m, "n*m")
+    # the band is checked where it is used: the plant (and dobc-sim), or a controller on the robot interface; a
+    # controller on the dobc interface never reads it, so a params file may give it to the plant alone
+    band_used = "initial_state" in names or values.get("robot_interface") == "joint_states"
     for nm in ("saturation_lower", "saturation_upper", "initial_disturbance_estimate"):
-        if nm in names and due(nm, "m"):
+        if nm in names and due(nm, "m") and (band_used or not nm.startswith("saturation")):
             _require_len(values, nm, m, "m")
-    if {"saturation_lower", "saturation_upper"} <= names and due("saturation_lower", "saturation_upper"):
+    if {"saturation_lower", "saturation_upper"} <= names and band_used and due("saturation_lower", "saturation_upper"):
         lo, hi = np.asarray(values["saturation_lower"]), np.asarray(values["saturation_upper"])
         if np.any(lo > hi):
             raise ConfigError(f"saturation_lower must be <= saturation_upper for every input, got {list(lo)} and {list(hi)}")
