@@ -48,6 +48,31 @@ def machine() -> dict[str, Any]:
             "numpy": numpy.__version__, "date": time.strftime("%Y-%m-%d %H:%M:%S %Z")}
 
 
+class ForeignParticipant:
+    """An rclpy node in this process's own context and domain (a participant foreign to the loop), spun on demand.
+
+    Subclasses create their subscriptions on :attr:`node`; :meth:`spin` dispatches them for a while.
+    """
+
+    def __init__(self, domain_id: int, name: str) -> None:
+        import rclpy
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def close(self) -> None:
+        self.node.destroy_node()
+        self.context.try_shutdown()
+
+
 def header(title: str) -> None:
     """Print the benchmark title and the machine as one JSON line."""
     print(f"# {title}")

@@ -42,7 +42,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from _common import CONFIG, config_with, header, ros_env
+from _common import CONFIG, ForeignParticipant, config_with, header, ros_env
 
 from dobc_ros.launcher import Launch
 
@@ -61,36 +61,22 @@ def cpu_seconds(pid: int) -> float:
 
 
 
-class DiagnosticsListener:
+class DiagnosticsListener(ForeignParticipant):
     """Keeps the newest /diagnostics status of every node (in this process's own rclpy context)."""
 
     def __init__(self, domain_id: int) -> None:
-        import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
 
         from dobc_ros.nodes.common import DIAGNOSTICS_QOS
 
-        self.rclpy = rclpy
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = rclpy.create_node("bench_diagnostics", context=self.context)
+        super().__init__(domain_id, "bench_diagnostics")
         self.latest: dict[str, dict[str, str]] = {}
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on, DIAGNOSTICS_QOS)
-        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
 
     def _on(self, msg: Any) -> None:
         for st in msg.status:
             self.latest[st.name] = {kv.key: kv.value for kv in st.values} | {"_level": str(st.level[0] if isinstance(st.level, bytes) else st.level), "_message": st.message}
 
-    def spin(self, seconds: float) -> None:
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=0.05)
-
-    def close(self) -> None:
-        self.node.destroy_node()
-        self.context.try_shutdown()
 
 
 _STAMP = re.compile(r"\[(\d+\.\d+)\]")

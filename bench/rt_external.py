@@ -55,7 +55,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from _common import CONFIG, config_with, header, percentiles, ros_env
+from _common import CONFIG, ForeignParticipant, config_with, header, percentiles, ros_env
 
 from dobc_ros.core.build import build_reference
 from dobc_ros.core.config import load_params_file, validate
@@ -72,26 +72,20 @@ def cdr_stamp_ns(raw: bytes) -> int:
     return sec * 1_000_000_000 + nsec
 
 
-class Observer:
+class Observer(ForeignParticipant):
     """A foreign participant on ``<ns>/state`` and ``<ns>/command`` (own context), keeping receipts per stamp."""
 
     def __init__(self, domain_id: int, namespace: str = "/dobc") -> None:
-        import rclpy
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import JointState
 
-        self.rclpy = rclpy
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = rclpy.create_node("rt_external_observer", context=self.context)
+        super().__init__(domain_id, "rt_external_observer")
         qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=OBSERVER_DEPTH,
                          durability=DurabilityPolicy.VOLATILE)
         self.states: dict[int, tuple[int, int, bytes, int]] = {}
         self.commands: dict[int, tuple[int, int]] = {}
         self.node.create_subscription(JointState, f"{namespace}/state", self._on_state, qos, raw=True)
         self.node.create_subscription(JointState, f"{namespace}/command", self._on_command, qos, raw=True)
-        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
 
     def _on_state(self, raw: bytes, info: Any) -> None:
         s = cdr_stamp_ns(raw)
@@ -105,14 +99,6 @@ class Observer:
         self.states.clear()
         self.commands.clear()
 
-    def spin(self, seconds: float) -> None:
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=0.05)
-
-    def close(self) -> None:
-        self.node.destroy_node()
-        self.context.try_shutdown()
 
 
 def figures(obs: Observer, values: dict[str, Any], duration: float, transient: float, sim_rms: np.ndarray,
