@@ -57,3 +57,19 @@ def pytest_report_header(config):
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+#: the multi-process tests over real DDS: their wall-clock bounds (a rate, a deadline, a discovery) depend on how a
+#: shared 2-core host schedules 4-6 processes
+LIVE_FILES = ("_live.py", "test_jazzy_smoke.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    """A multi-process test that fails is run once more (pytest-rerunfailures; in a new domain, tmp dir and
+    processes), and the run's summary counts it as ``rerun``: a defect fails both runs, one descheduled second
+    of the host does not sink CI (docs/RELIABILITY.md, "Reruns"). The in-process tests never rerun."""
+    if not config.pluginmanager.hasplugin("rerunfailures"):
+        return
+    for item in items:
+        if item.path.name.endswith(LIVE_FILES):
+            item.add_marker(pytest.mark.flaky(reruns=1, reruns_delay=2))

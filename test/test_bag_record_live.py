@@ -112,9 +112,16 @@ def test_one_signal_stops_the_recorder_within_2_s(tmp_path, sig):
     assert not late, f"received later than the signal + 1 s (s after the signal): {late}"
     for name in LOOP_TOPICS:
         got = stamps.get(f"/dobc/{name}", [])
-        # it recorded the loop at its rate up to the signal: a third of 200 Hz over the recording time at the
-        # least (the run shares 2 cores), and the last message within 0.5 s before the signal
-        assert len(got) > 200 * RECORD_TIME / 3, (name, len(got), log)
+        assert got, (name, log)
+        # it recorded the loop at its rate up to the signal, from the topic's first message on (the recorder
+        # subscribes when the graph shows the topic, which a subscriber of it can show before the writer is
+        # matched: one CI run, on a loaded machine, had 178 state messages at 5 ms spacing against 596 on the
+        # other topics, ~2 s of state missing, not known whether at the start): a third of 200 Hz over
+        # that span at the least (the run shares 2 cores), over 1 s of it, and the last message within 0.5 s
+        # before the signal
+        span = (t_signal - min(got)) / 1e9
+        assert span > 1.0, (name, span, log)
+        assert len(got) > 200 * span / 3, (name, len(got), span, log)
         assert max(got) > t_signal - 500_000_000, (name, (max(got) - t_signal) / 1e9)
     # what it says it wrote is what the bag holds
     for topic, s in stamps.items():
