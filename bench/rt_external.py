@@ -154,13 +154,14 @@ def set_fifo(priority: int) -> None:
 
 
 def run_once(obs: Observer, config: Path, duration: float, domain_id: int, composed: bool, env_extra: dict[str, str],
-             logdir: Path, during: Callable[[float], None] | None = None) -> dict[str, Any]:
+             logdir: Path, during: Callable[[float], None] | None = None, record: Path | None = None) -> dict[str, Any]:
     """One ``dobc-launch --mode realtime`` run watched by ``obs``: exit code, load before/after; ``during`` is
-    called between spin slices with the seconds since the start (bench/rt_joiners.py starts its joiners there)."""
+    called between spin slices with the seconds since the start (bench/rt_joiners.py starts its joiners there);
+    ``record``: a ``msg-tools bag record -a`` into that folder all through the run (its CPU is not counted)."""
     obs.reset()
     env = ros_env(domain_id)
     tree = env_extra.get("tree")
-    env.update({k: v for k, v in env_extra.items() if k not in ("tree", "chrt", "taskset")})
+    env.update({k: v for k, v in env_extra.items() if k not in ("tree", "chrt", "taskset") and not k.startswith("param.")})
     if tree:
         env["PYTHONPATH"] = tree + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     cmd = [LAUNCH, "--mode", "realtime", "--config", str(config), "--duration", str(duration), "--quiet",
@@ -171,6 +172,9 @@ def run_once(obs: Observer, config: Path, duration: float, domain_id: int, compo
         cmd = ["chrt", "-f", env_extra["chrt"], *cmd]
     set_fifo(int(env_extra.get("chrt", "0")))
     load0 = os.getloadavg()[0]
+    recorder = None if record is None else subprocess.Popen(
+        [sys.executable, "-m", "msg_tools.cli", "bag", "record", "-a", "-o", str(record)], env=env,
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
     cpu = float("nan")
     try:
@@ -194,6 +198,13 @@ def run_once(obs: Observer, config: Path, duration: float, domain_id: int, compo
             except subprocess.TimeoutExpired:
                 os.killpg(proc.pid, signal.SIGKILL)
                 proc.wait()
+        if recorder is not None:
+            recorder.send_signal(signal.SIGINT)
+            try:
+                recorder.wait(20)
+            except subprocess.TimeoutExpired:
+                recorder.kill()
+                recorder.wait()
     set_fifo(0)
     out = proc.stdout.read().decode(errors="replace") if proc.stdout else ""
     return dict(code=proc.returncode, load=[load0, os.getloadavg()[0]], cpu_s=cpu, tail=out[-400:])
@@ -208,6 +219,20 @@ def summary(rows: list[dict[str, Any]]) -> dict[str, list[float]]:
             "p50_ms": mmm([r["latency_ms"]["p50"] for r in rows]), "p99_ms": mmm([r["latency_ms"]["p99"] for r in rows]),
             "rms_ratio": mmm([r["rms_ratio"] for r in rows]), "cpu_s": mmm([r["cpu_s"] for r in rows]),
             "load": mmm([x for r in rows for x in r["load"]])}
+
+
+def variant_config(cfg: Path, label: str, env: dict[str, str]) -> Path:
+    """``cfg``, or a copy beside it with the variant's ``param.NAME=YAML`` settings in the ``/**`` section."""
+    params = {k.removeprefix("param."): v for k, v in env.items() if k.startswith("param.")}
+    if not params:
+        return cfg
+    import yaml
+
+    doc = yaml.safe_load(cfg.read_text())
+    doc.setdefault("/**", {}).setdefault("ros__parameters", {}).update({k: yaml.safe_load(v) for k, v in params.items()})
+    out = cfg.with_name(f"{cfg.stem}-{label}.yaml")
+    out.write_text(yaml.safe_dump(doc))
+    return out
 
 
 def parse_variant(spec: str) -> tuple[str, dict[str, str]]:
@@ -225,8 +250,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--skip", type=float, default=2.5, help="s after t0 not counted in ticks, answered, latency")
     ap.add_argument("--transient", type=float, default=2.0, help="s excluded from the RMS (as bench/realtime_tracking.py)")
     ap.add_argument("--variant", action="append", default=[], metavar="LABEL[:KEY=VAL,...]",
-                    help="environment of a variant (tree=PATH: that source tree first on PYTHONPATH); default: 'here'")
+                    help="environment of a variant (tree=PATH: that source tree first on PYTHONPATH; param.NAME=YAML: "
+                         "a parameter of every node that has it in its section or in /**); default: 'here'")
     ap.add_argument("--set", action="append", default=[], metavar="PARAM=YAML", help="extra parameter for every node (also in a node's own section that sets it)")
+    ap.add_argument("--record", action="store_true", help="a msg-tools bag record -a all through every run")
     ap.add_argument("--domain-id", type=int, default=214)
     ap.add_argument("--json", type=Path)
     a = ap.parse_args(argv)
@@ -255,13 +282,14 @@ def main(argv: list[str] | None = None) -> int:
                       + " / ".join(f"{v:.5f}" for v in sims[rate]), flush=True)
             for rep in range(a.repeats):
                 for rate in a.rates:
-                    cfg = Path(tmp) / f"rate{rate:g}.yaml"
-                    values = validate(load_params_file(cfg))[0]
                     for lay in a.layouts:
                         for label, env in variants:
+                            cfg = variant_config(Path(tmp) / f"rate{rate:g}.yaml", label, env)
+                            values = validate(load_params_file(cfg))[0]
                             key = f"{label} {lay} {rate:g}"
                             r = run_once(obs, cfg, a.duration, a.domain_id, lay == "composed", env,
-                                         Path(tmp) / f"log-{label}-{lay}-{rate:g}-{rep}")
+                                         Path(tmp) / f"log-{label}-{lay}-{rate:g}-{rep}",
+                                         record=Path(tmp) / f"bag-{label}-{lay}-{rate:g}-{rep}" if a.record else None)
                             r.update(figures(obs, values, a.duration, a.transient, sims[rate], r["code"] == 0, a.skip))
                             results.setdefault(key, []).append(r)
                             lat = r["latency_ms"]

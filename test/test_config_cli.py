@@ -9,7 +9,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from dobc_ros import sim
-from dobc_ros.core.config import SCHEMA, cross_check, dump_params, load_params_file, validate
+from dobc_ros.core.config import SCHEMA, cross_check, dump_params, load_params_file, monitor_every, validate
 from dobc_ros.core.errors import ConfigError
 from dobc_ros.core.metrics import compute_metrics
 from dobc_ros.core.records import read_csv
@@ -50,10 +50,19 @@ def test_paper_config_is_the_printed_settings():
     ({"scheme": "section6"}, "scheme must be one of"),
     ({"bogus": 1.0}, "unknown parameter 'bogus'"),
     ({"initial_weights": [0.1, 0.2]}, "r\\*m = 14"),
+    ({"time_mode": "realtime", "control_rate": 1000.0, "monitor_rate": 300.0}, "monitor_rate must divide control_rate"),
+    ({"time_mode": "realtime", "control_rate": 1000.0, "monitor_rate": 2000.0}, "monitor_rate must divide control_rate"),
+    ({"time_mode": "lockstep", "monitor_rate": 100.0}, "refused in lockstep"),
 ])
 def test_validation_names_the_condition(override, message):
     with pytest.raises(ConfigError, match=message):
         validate(override)
+
+
+def test_monitor_rate_that_divides_the_control_rate_is_accepted():
+    v, _ = validate({"time_mode": "realtime", "control_rate": 1000.0, "monitor_rate": 125.0})
+    assert monitor_every(v) == 8
+    assert monitor_every(validate({"time_mode": "lockstep"})[0]) == 1  # 0, the default: every sample
 
 
 def test_integer_literal_is_a_valid_double():

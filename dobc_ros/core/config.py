@@ -75,6 +75,7 @@ SCHEMA: dict[str, ParamSpec] = {s.name: s for s in [
     _spec("time_mode", "string", "lockstep", "Node suite only. lockstep: the plant owns /clock and steps when the command for the current sample arrives (deterministic); realtime: the plant runs on a wall-clock timer at control_rate and the others follow it (realtime_trigger).", ALL, True, choices=("lockstep", "realtime")),
     _spec("realtime_trigger", "string", "sample", "Node suite, real time only. sample: the observer, reference generator and controller compute as soon as the inputs of a new state sample are in (the plant's timer is the loop's only clock; their own timers are watchdogs); timer: every node computes on its own wall-clock timer with the newest inputs (adds up to one period of input age per hop).", (OBSERVER, CONTROLLER, REFERENCE), True, choices=("sample", "timer")),
     _spec("stale_after_periods", "integer", 5, "Node suite, real time: an input older than this many control periods is stale and the node goes to its safe behaviour.", (PLANT, OBSERVER, CONTROLLER), low=1, high=100000),
+    _spec("monitor_rate", "double", 0.0, "Node suite, real time only: the controller publishes the monitor topics tracking_error and fuzzy_weights at this rate, on the samples whose index k (stamp = t0 + k T) is a multiple of control_rate / monitor_rate, so every recorder gets the same samples; 0: every sample, so bags stay complete (the default). Must divide control_rate; lockstep refuses it (its bags feed msg-tools bag export, which needs every sample). command and virtual_control are always published every sample (the loop needs them), applied_input too (the observer's applied_input drive reads it).", (CONTROLLER,), low=0.0, unit="Hz"),
     _spec("managed", "bool", False, "Node suite: true starts the node as a ROS 2 managed (lifecycle) node, unconfigured: configure declares and validates its parameters and builds it, activate starts computing, deactivate stops (the controller publishes one zero command); false: it runs from the start, with no lifecycle interface.", (OBSERVER, CONTROLLER), True),
     # plant simulator
     _spec("initial_state", "double_array", [0.0, 0.1, -0.1, 0.1], "x(0) = [x_1; ...; x_n], length n*m.", (PLANT,), True, unit="state units"),
@@ -347,6 +348,24 @@ _REFERENCE_INPUTS = ("reference_type", "reference_amplitudes", "reference_freque
                      "step_start", "step_end", "m")
 
 
+def monitor_every(values: Mapping[str, Any]) -> int:
+    """Every how many samples the monitor topics are published: ``control_rate / monitor_rate`` (1 for 0).
+
+    Raises ConfigError unless that is a whole number >= 1, and for ``monitor_rate > 0`` in lockstep.
+    """
+    rate = float(values["monitor_rate"])
+    if rate == 0.0:
+        return 1
+    if values.get("time_mode", "realtime") == "lockstep":
+        raise ConfigError("monitor_rate > 0 is refused in lockstep: its bags feed msg-tools bag export, which needs "
+                          "every sample; use it with time_mode: realtime")
+    ratio = float(values["control_rate"]) / rate
+    if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
+        raise ConfigError(f"monitor_rate must divide control_rate (control_rate / monitor_rate a whole number >= 1); "
+                          f"got {ratio:.6g}")
+    return int(round(ratio))
+
+
 def cross_check(values: Mapping[str, Any], names: Iterable[str], changed: Iterable[str] | None = None) -> list[str]:
     """Check the conditions linking parameters, for those of ``names`` present.
 
@@ -384,6 +403,8 @@ def cross_check(values: Mapping[str, Any], names: Iterable[str], changed: Iterab
         ratio = 1.0 / (float(values["control_rate"]) * float(values["integration_step"]))
         if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
             raise ConfigError(f"the control period 1/control_rate must be a whole number (>= 1) of integration_step; got {ratio:.6g} steps")
+    if "monitor_rate" in names and due("monitor_rate", "control_rate", "time_mode") and float(values["monitor_rate"]) > 0:
+        monitor_every(values)
     if "observer_gain" in names and due("observer_gain", "m"):
         K = square_matrix("observer_gain", values["observer_gain"], m)
         lam = float(np.linalg.eigvalsh(K).min())

@@ -32,7 +32,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from dobc_ros.core.build import build_controller, controller_gains
-from dobc_ros.core.config import CONTROLLER, n_rules
+from dobc_ros.core.config import CONTROLLER, monitor_every, n_rules
 from dobc_ros.core.errors import SingularGainError
 from dobc_ros.core.labels import reference_labels, state_labels, tracking_error_labels, vector_labels, weight_labels
 from dobc_ros.exit_codes import ExitCode
@@ -45,6 +45,8 @@ from dobc_ros.sync import BACKLOG_PERIODS, Input, Joined, Outcome
 GAIN_PARAMS = ("k", "gamma", "beta", "adaptation_gain", "delta")
 #: published every sample; the others (monitor topics) only while they have a subscriber
 LOOP_OUTPUTS = (TOPIC_COMMAND, TOPIC_VIRTUAL)
+#: the monitor topics ``monitor_rate`` thins out (real time)
+MONITORS = (TOPIC_ERROR, TOPIC_WEIGHTS)
 #: the inputs besides the state: the reference is held when stale; D̂ is dropped when stale (D̂ = 0 is used)
 INPUTS = (Input(TOPIC_REFERENCE, hold=True, age_name="reference"), Input(TOPIC_DISTURBANCE, required=False, age_name="dhat"))
 #: why a stale or missing input degrades the command (/diagnostics message, WARN)
@@ -61,6 +63,7 @@ class AdaptiveFuzzyControllerNode(DobcNode, ManagedNode):
     def build(self) -> None:
         """Core, publishers, subscriptions, timers: at start, or at ``configure`` when managed."""
         self.ctrl = build_controller(self.values)
+        self.monitor_every = monitor_every(self.values)
         n, m = self.n, self.m
         self.labels = {TOPIC_STATE: state_labels(n, m), TOPIC_REFERENCE: reference_labels(n, m),
                        TOPIC_DISTURBANCE: vector_labels("dhat", m), TOPIC_VIRTUAL: vector_labels("ur", m),
@@ -126,6 +129,8 @@ class AdaptiveFuzzyControllerNode(DobcNode, ManagedNode):
         changes = self.params.take_changes()
         if any(name in changes for name in GAIN_PARAMS):
             self.ctrl.set_gains(controller_gains(self.values))
+        if "monitor_rate" in changes:
+            self.monitor_every = monitor_every(self.values)
         if "use_observer" in changes:
             self.ctrl.use_observer = bool(self.values["use_observer"])
             self.sync.use(TOPIC_DISTURBANCE, self.ctrl.observer_active)
@@ -152,9 +157,11 @@ class AdaptiveFuzzyControllerNode(DobcNode, ManagedNode):
             self.stale_stop.fresh()
             values.update({TOPIC_APPLIED: lambda: u, TOPIC_STATE: lambda: x})
         # real time: the monitor topics only while someone listens (volatile: a message with no subscriber reaches
-        # no one); lockstep: always (a recorder the graph shows may not be matched to this writer yet)
+        # no one), and of those in MONITORS only every monitor_every-th sample (by the sample's index, k = stamp / T
+        # up to the constant t0 / T); lockstep: always (a recorder the graph shows may not be matched yet)
+        skip = () if self.monitor_every == 1 or (s // self.T_ns) % self.monitor_every == 0 else MONITORS
         self.last_msgs = [(topic, self.message(values[topic](), self.labels[topic], s)) for topic, pub in self.pubs.items()
-                          if self.params.lockstep or topic in LOOP_OUTPUTS or pub.get_subscription_count()]
+                          if self.params.lockstep or topic in LOOP_OUTPUTS or (topic not in skip and pub.get_subscription_count())]
         for topic, msg in self.last_msgs:
             self.pubs[topic].publish(msg)
         self.ctrl.update_weights(out)

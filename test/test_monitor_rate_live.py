@@ -1,0 +1,97 @@
+"""``monitor_rate``: the real-time controller thins out its monitor topics, and a live change takes effect.
+
+The four nodes run the shipped 200 Hz real-time config with ``monitor_rate: 20`` (every 10th sample) on the
+controller. A bag of ``state`` and the two monitor topics recorded during the run must hold every state sample
+but only the samples of index k = 0 mod 10 on ``tracking_error`` and ``fuzzy_weights`` (the same samples on both,
+so a recorder can join them); after ``msg-tools param set ... monitor_rate 0`` the monitors are back on every
+sample. Lockstep refuses ``monitor_rate > 0`` at start, with the reason.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dobc_ros.launch_table import node_table
+
+from ros_helpers import ROOT, Processes, node_cmd, wait_for
+
+REALTIME = ROOT / "config" / "paper_sec5_working_realtime.yaml"  # control_rate 200 Hz
+PERIOD_NS = 5_000_000
+pytestmark = pytest.mark.timeout(240)
+
+
+def _tool(*args: str) -> list[str]:
+    return [sys.executable, "-m", "msg_tools.cli", *args]
+
+
+def _header_stamps(bag: Path) -> dict[str, list[int]]:
+    """``{topic name: [header stamp ns, ...]}`` of a closed bag."""
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    stamps: dict[str, list[int]] = {}
+    with Reader(bag) as reader:
+        for conn, _, raw in reader.messages():
+            stamp = store.deserialize_cdr(raw, conn.msgtype).header.stamp
+            stamps.setdefault(conn.topic.rsplit("/", 1)[-1], []).append(stamp.sec * 1_000_000_000 + stamp.nanosec)
+    return stamps
+
+
+def _record(procs: Processes, name: str, bag: Path, seconds: float) -> dict[str, list[int]]:
+    rec = procs.start(name, _tool("bag", "record", "-o", str(bag), "--duration", str(seconds),
+                                  "/dobc/state", "/dobc/tracking_error", "/dobc/fuzzy_weights"))
+    assert rec.wait(60) == 0, procs.log(name)
+    return _header_stamps(bag)
+
+
+def test_monitors_at_monitor_rate_then_every_sample_after_a_live_change(tmp_path):
+    procs = Processes(logdir=tmp_path)
+    with procs:
+        for entry in node_table("realtime", 60.0):
+            overrides = [a for k, v in entry.parameters.items() for a in ("-p", f"{k}:={v}")]
+            if entry.name == "adaptive_fuzzy_controller":
+                overrides += ["-p", "monitor_rate:=20.0"]
+            procs.start(entry.name, node_cmd(entry.name, "--params-file", str(REALTIME), *overrides))
+        assert wait_for(lambda: "starting the real-time run" in procs.log("plant_simulator"), 60), procs.log("plant_simulator")
+
+        thinned = _record(procs, "rec1", tmp_path / "thinned", 3.0)
+        setp = subprocess.run(_tool("param", "set", "/dobc/adaptive_fuzzy_controller", "monitor_rate", "0.0"),
+                              env=procs.env, capture_output=True, text=True, timeout=60)
+        assert setp.returncode == 0, setp.stdout + setp.stderr
+        time.sleep(0.5)  # applied at the next control step; a margin for the set's round trip
+        full = _record(procs, "rec2", tmp_path / "full", 2.0)
+        assert procs.procs["plant_simulator"].poll() is None, procs.log("plant_simulator")
+
+    state = np.array(thinned["state"])
+    assert len(state) > 200, len(state)  # 200 Hz over 3 s: a third at the least on a loaded 2-core machine
+    k0 = state // PERIOD_NS  # the sample index up to a constant offset (stamps are t0 + k T)
+    for topic in ("tracking_error", "fuzzy_weights"):
+        got = np.array(thinned[topic])
+        k = got // PERIOD_NS
+        assert len(got) > 10, (topic, len(got))
+        assert set(got) <= set(state.tolist()), topic  # answers to published states only
+        assert np.all((k - k0[0]) % 10 == (k[0] - k0[0]) % 10), (topic, np.unique((k - k0[0]) % 10))
+        assert np.all(np.diff(k) % 10 == 0), topic
+        assert len(got) <= len(state) // 10 + 2, (topic, len(got), len(state))
+    assert thinned["tracking_error"] == thinned["fuzzy_weights"]  # the same samples on both monitors
+
+    state, error = np.array(full["state"]), np.array(full["tracking_error"])
+    assert len(state) > 100, len(state)
+    assert len(error) > 0.9 * len(state), (len(error), len(state))  # every sample again (minus the ends)
+    assert np.any(np.diff(error // PERIOD_NS) % 10 != 0)
+
+
+def test_lockstep_refuses_monitor_rate_with_the_reason(tmp_path):
+    procs = Processes(logdir=tmp_path)
+    with procs:
+        p = procs.start("ctrl", node_cmd("adaptive_fuzzy_controller", "-p", "monitor_rate:=20.0"))
+        code = p.wait(60)
+    assert code != 0
+    assert "monitor_rate > 0 is refused in lockstep" in procs.log("ctrl"), procs.log("ctrl")
