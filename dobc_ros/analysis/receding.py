@@ -1,0 +1,296 @@
+"""A causal receding-horizon controller with reference preview (issue 16 section 3, beyond the paper).
+
+At every replanning instant ``t_k`` the controller solves, from the *measured*
+state ``x(t_k)``, the input-constrained tracking problem of
+:mod:`dobc_ros.analysis.optimal` on ``[t_k, t_k + H]`` (``H = N h``), applies
+the first ``r`` intervals of the optimal input to the true plant and solves
+again, warm started from the shifted previous solution. What it may use is
+what a real controller knows:
+
+- the model: ``model="nominal"`` is the known part ``F, G`` of eq. (3) plus the
+  disturbance estimate ``Dhat(t_k)`` of the paper's observer, held constant over
+  the horizon (``x_n' = F(x) + G(x) u + Dhat(t_k)``). The observer is eq. (16)
+  driven by the applied input (``observer_drive: applied_input``,
+  docs/BEYOND_THE_PAPER.md section 1): there is no virtual control ``u_r`` to
+  drive eq. (46) with. ``model="true"`` gives the controller ``dF`` and ``d``
+  exactly (a reference point, not a realisable controller): the gap to the
+  omniscient bound then is what causality and the finite horizon cost;
+- the reference ``y_d`` over the horizon (preview: it is a known signal,
+  published by the reference generator);
+- the band: **an assumption beyond the paper**, whose band is unknown to the
+  controller.
+
+The true plant (with ``dF``, ``d``) is integrated by
+:func:`dobc_ros.core.integrate.rk4_step` at ``step`` with the input held, as
+``dobc-sim`` does, and the observer runs at the same step.
+
+This is not real time and not a node: one replanning takes tens to hundreds
+of milliseconds of IPOPT (reported per run). It answers "how close can a causal
+controller with preview get to the bound", not "what should run on a robot".
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..core.build import build_observer, build_plant, build_reference
+from ..core.errors import ConfigError
+from ..core.integrate import rk4_step
+from ..core.metrics import compute_metrics
+from ..core.observer import DisturbanceObserver
+from ..core.plants import Plant
+from .optimal import OBJECTIVES, Problem, Solution, solve
+from .symbolic import checked_dynamics, require_casadi
+from .verify import initial_guesses, saturated_fraction
+
+Array = NDArray[np.float64]
+
+MODELS = ("nominal", "true")
+
+
+@dataclass
+class RecedingSettings:
+    """Discretisation of the receding-horizon controller.
+
+    Attributes
+    ----------
+    interval : float
+        ``h`` [s], hold interval of the planned input.
+    horizon : int
+        ``N``, intervals per plan (``H = N h``).
+    replan : int
+        ``r``, intervals applied before the next solve (replanning period ``r h``).
+    substeps : int
+        RK4 substeps per interval in the solver.
+    objective : {"l2", "minimax"}
+        Cost over the horizon (:mod:`dobc_ros.analysis.optimal`).
+    model : {"nominal", "true"}
+        What the controller knows (module docstring).
+    step : float
+        RK4 step [s] of the true plant, and the observer's period.
+    max_iter, tol : IPOPT options per solve.
+    """
+
+    interval: float = 0.05
+    horizon: int = 20
+    replan: int = 1
+    substeps: int = 4
+    objective: str = "l2"
+    model: str = "nominal"
+    step: float = 1e-3
+    max_iter: int = 500
+    tol: float = 1e-8
+
+    def check(self) -> None:
+        """Raise :class:`ConfigError` on inconsistent settings."""
+        if self.objective not in OBJECTIVES:
+            raise ConfigError(f"objective must be one of {', '.join(OBJECTIVES)}, got {self.objective!r}")
+        if self.model not in MODELS:
+            raise ConfigError(f"model must be one of {', '.join(MODELS)}, got {self.model!r}")
+        if not (self.interval > 0 and self.horizon >= 1 and 1 <= self.replan <= self.horizon and self.substeps >= 1):
+            raise ConfigError("need interval > 0, horizon >= 1, 1 <= replan <= horizon, substeps >= 1")
+        sub = self.interval / self.step
+        if not (self.step > 0 and abs(sub - round(sub)) < 1e-9):
+            raise ConfigError(f"step {self.step:g} s must divide the interval {self.interval:g} s")
+
+
+@dataclass
+class RecedingRun:
+    """A closed-loop run of the receding-horizon controller on the true plant.
+
+    Attributes
+    ----------
+    t : ndarray, shape (K,)
+        Plant sample times [s] (every ``step``).
+    x : ndarray, shape (K, n*m)
+        True state.
+    yd : ndarray, shape (K, m)
+        Reference.
+    u : ndarray, shape (K, m)
+        Input applied on ``[t, t + step)`` (the last row repeats the one before).
+    dhat : ndarray, shape (K, m)
+        Observer estimate (``model="nominal"``; zeros with ``model="true"``).
+    plans : list of dict
+        Per solve: ``t``, ``status``, ``success``, ``iterations``, ``seconds``, ``objective``.
+    diverged_at : float or None
+        First time [s] the state left ``divergence_bound`` or became non-finite.
+    first_plan : Solution or None
+        The plan of the first solve (for tests).
+    seconds : float
+        Wall time of the run.
+    """
+
+    t: Array
+    x: Array
+    yd: Array
+    u: Array
+    dhat: Array
+    plans: list[dict[str, Any]] = field(default_factory=list)
+    diverged_at: float | None = None
+    first_plan: Solution | None = None
+    seconds: float = 0.0
+
+    @property
+    def e(self) -> Array:
+        """Tracking error ``y_d - y``, shape (K, m)."""
+        return self.yd - self.x[:, : self.yd.shape[1]]
+
+    def metrics(self, lower: Array, upper: Array, transient: float) -> Any:
+        """:func:`dobc_ros.core.metrics.compute_metrics` of the run (``v = u``: the plan is inside the band)."""
+        return compute_metrics(self.t, self.e, self.u, self.u, lower, upper, transient)
+
+    def status_counts(self) -> dict[str, int]:
+        """How many solves ended with each IPOPT status."""
+        return dict(Counter(str(p["status"]) for p in self.plans))
+
+    def fallbacks(self) -> int:
+        """How many solves were not used (the previous plan, shifted, was applied instead)."""
+        return sum(1 for p in self.plans if p.get("fallback"))
+
+    def at_limit_fraction(self, lower: Array, upper: Array) -> Array:
+        """Fraction of plant samples with ``u_i`` at a band end (:func:`~dobc_ros.analysis.verify.saturated_fraction`), (m,)."""
+        return saturated_fraction(self.u, lower, upper)
+
+
+def nominal_plant(values: Mapping[str, Any]) -> Plant:
+    """The plant with ``dF`` and ``d`` switched off: its ``dynamics`` is the known ``F(x) + G(x) u`` of eq. (3)."""
+    return build_plant({**values, "uncertainty_gain": 0.0, "disturbance_gain": 0.0})
+
+
+def model_function(f_known: Any, n: int, m: int, dhat: Array) -> Any:
+    """``f(x, u, t) = f_known(x, u, t) + [0; dhat]``: the known dynamics with a held disturbance estimate (casadi)."""
+    ca = require_casadi()
+    x, u, t = ca.SX.sym("x", n * m), ca.SX.sym("u", m), ca.SX.sym("t")
+    shift = ca.DM(np.concatenate([np.zeros((n - 1) * m), np.asarray(dhat, dtype=float)]))
+    return ca.Function("model", [x, u, t], [f_known(x, u, t) + shift], ["x", "u", "t"], ["xdot"])
+
+
+#: IPOPT statuses whose input is used even though ``success`` is false (a usable, not converged, iterate)
+USABLE = ("Solved_To_Acceptable_Level", "Maximum_Iterations_Exceeded", "Search_Direction_Becomes_Too_Small")
+
+
+def _usable(sol: Solution) -> bool:
+    """Whether a solve's input is applied: converged, or one of :data:`USABLE` with finite values."""
+    finite = bool(np.all(np.isfinite(sol.U)) and np.all(np.isfinite(sol.X)))
+    return finite and (sol.success or sol.status in USABLE)
+
+
+def _shifted(sol: Solution, r: int) -> tuple[Array, Array]:
+    """The previous plan moved ``r`` intervals on, its last node and input repeated at the end."""
+    X = np.vstack([sol.X[r:], np.repeat(sol.X[-1:], r, axis=0)])
+    U = np.vstack([sol.U[r:], np.repeat(sol.U[-1:], r, axis=0)])
+    return X, U
+
+
+def run_receding(values: Mapping[str, Any], lower: Array, upper: Array, duration: float,
+                 settings: RecedingSettings | None = None, t_start: float = 0.0, x_start: Array | None = None,
+                 progress: Callable[[str], None] | None = None) -> RecedingRun:
+    """Simulate the receding-horizon controller on the true plant of ``values``.
+
+    Parameters
+    ----------
+    values : mapping
+        Validated parameters: plant and its gains, ``initial_state``, the reference,
+        ``observer_gain`` and ``initial_disturbance_estimate`` (used with ``model="nominal"``),
+        ``divergence_bound``.
+    lower, upper : ndarray, shape (m,)
+        Input band (known to the controller: an assumption beyond the paper).
+    duration : float
+        Simulated time [s] from ``t_start`` (rounded down to whole replanning periods).
+    settings : RecedingSettings, optional
+    t_start : float
+        Start time [s].
+    x_start : ndarray, shape (n*m,), optional
+        State at ``t_start`` (default ``initial_state``).
+    progress : callable, optional
+        Called with a line about every 50 solves.
+
+    Returns
+    -------
+    RecedingRun
+    """
+    st = settings or RecedingSettings()
+    st.check()
+    n, m = int(values["n"]), int(values["m"])
+    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    plant = build_plant(values)
+    reference = build_reference(values)
+    x = np.asarray(values["initial_state"] if x_start is None else x_start, dtype=float).copy()
+    known = plant if st.model == "true" else nominal_plant(values)
+    f_known = checked_dynamics(known, x)
+    observer: DisturbanceObserver | None = None
+    if st.model == "nominal":
+        observer = build_observer({**values, "observer_drive": "applied_input", "control_rate": 1.0 / st.step})
+        observer.zhat = np.asarray(values["initial_disturbance_estimate"], dtype=float) - observer.K @ x[-m:]
+    bound = float(values["divergence_bound"])
+    sub = int(round(st.interval / st.step))
+    plans = int(duration / (st.replan * st.interval) + 1e-9)
+    ts, xs, us, ds = [], [], [], []
+    run = RecedingRun(t=np.zeros(0), x=np.zeros((0, n * m)), yd=np.zeros((0, m)), u=np.zeros((0, m)),
+                      dhat=np.zeros((0, m)))
+    start = time.perf_counter()
+    t = float(t_start)
+    prev: Solution | None = None
+    for k in range(plans):
+        dhat = observer.estimate(x) if observer is not None else np.zeros(m)
+        f = f_known if observer is None else model_function(f_known, n, m, dhat)
+        p = Problem(f, n, m, reference, x.copy(), x.copy(), lower, upper, t, st.horizon, st.interval, st.substeps,
+                    t, st.objective, bound)
+        if prev is None:
+            _, Xg, Ug = initial_guesses(known, p, 1)[0]
+        else:
+            Xg, Ug = _shifted(prev, st.replan)
+        sol = solve(p, Xg, Ug, "warm" if prev is not None else "exact-tracking", max_iter=st.max_iter, tol=st.tol)
+        fallback = prev is not None and not _usable(sol)
+        run.plans.append({"t": t, "status": sol.status, "success": sol.success, "iterations": sol.iterations,
+                          "seconds": sol.seconds, "objective": sol.objective, "fallback": fallback})
+        if run.first_plan is None:
+            run.first_plan = sol
+        if fallback:  # keep the previous plan, moved on (what an MPC does when a solve fails)
+            sol = Solution(sol.status, False, np.nan, Xg, np.clip(Ug, lower, upper), sol.grid_t, sol.grid_e,
+                           sol.iterations, sol.seconds, "fallback: previous plan shifted")
+        prev = sol
+        for i in range(st.replan):
+            u = np.clip(sol.U[i], lower, upper)
+            for _ in range(sub):
+                ts.append(t)
+                xs.append(x)
+                us.append(u)
+                ds.append(dhat)
+                x_next = rk4_step(plant.dynamics, t, x, st.step, u)
+                if observer is not None and np.all(np.isfinite(x_next)):
+                    observer.update(x, x_next, u)
+                    dhat = observer.estimate(x_next)
+                x = x_next
+                t = t_start + len(ts) * st.step
+                if not (np.all(np.isfinite(x)) and np.max(np.abs(x)) <= bound):
+                    run.diverged_at = t
+                    break
+            if run.diverged_at is not None:
+                break
+        if run.diverged_at is not None:
+            break
+        if progress is not None and (k + 1) % 50 == 0:
+            secs = [q["seconds"] for q in run.plans[-50:]]
+            e = np.abs(np.asarray(reference(t, 0))[0] - x[:m])
+            say = f"t = {t:.2f} s: |e| {np.round(e, 5).tolist()}, last 50 solves mean {np.mean(secs):.3f} s"
+            progress(say)
+    if run.diverged_at is None:
+        ts.append(t)
+        xs.append(x)
+        us.append(us[-1])
+        ds.append(observer.estimate(x) if observer is not None else np.zeros(m))
+    run.t = np.asarray(ts, dtype=float)
+    run.x = np.asarray(xs, dtype=float).reshape(-1, n * m)
+    run.yd = np.array([np.asarray(reference(tt, 0))[0] for tt in run.t], dtype=float).reshape(-1, m)
+    run.u = np.asarray(us, dtype=float).reshape(-1, m)
+    run.dhat = np.asarray(ds, dtype=float).reshape(-1, m)
+    run.seconds = time.perf_counter() - start
+    return run

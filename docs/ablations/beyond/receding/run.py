@@ -1,0 +1,184 @@
+"""The receding-horizon controller with preview (docs/BEYOND_THE_PAPER.md, last section) on plant (52).
+
+One case per call; ``--table`` writes metrics.md from every case's JSON:
+
+    python docs/ablations/beyond/receding/run.py --band printed --model nominal --horizon 20
+    python docs/ablations/beyond/receding/run.py --table
+
+A case writes ``<name>.csv`` (dobc-sim's columns t, x, yd, e, v, u, dhat; v = u: the plan is inside the band),
+``<name>.json`` (metrics, solver statistics) and ``<name>.png`` (y, y_d, u with the band). The bound numbers
+are read from docs/reproduction/bound/*.json (``dobc-bound``, same plant, band, reference and x(0)).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dobc_ros.analysis.receding import RecedingRun, RecedingSettings, run_receding
+from dobc_ros.analysis.tracking_bound import scaled_band
+from dobc_ros.core.config import load_params_file, validate
+from dobc_ros.core.labels import state_labels, vector_labels
+from dobc_ros.core.records import write_csv
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[3]
+BOUND = ROOT / "docs" / "reproduction" / "bound"
+BANDS = {"printed": (1.0, 1.0), "working": (15.0, 2.5)}
+TRANSIENT = 5.0
+
+
+def case_name(a: argparse.Namespace) -> str:
+    """File stem of a case, e.g. ``printed_nominal_N20_r1``."""
+    obj = "" if a.objective == "l2" else f"_{a.objective}"
+    return f"{a.band}_{a.model}_N{a.horizon}_r{a.replan}{obj}"
+
+
+def write_outputs(run: RecedingRun, lower: np.ndarray, upper: np.ndarray, a: argparse.Namespace) -> dict[str, Any]:
+    """CSV, JSON and figure of one case; returns the JSON data."""
+    n, m = 2, 2
+    name = case_name(a)
+    cols = ["t", *state_labels(n, m), *vector_labels("yd", m), *vector_labels("e", m), *vector_labels("v", m),
+            *vector_labels("u", m), *vector_labels("dhat", m)]
+    write_csv(HERE / f"{name}.csv", cols, np.column_stack([run.t, run.x, run.yd, run.e, run.u, run.u, run.dhat]))
+    end = float(run.t[-1])
+    met = run.metrics(lower, upper, TRANSIENT) if end > TRANSIENT else None
+    secs = np.array([p["seconds"] for p in run.plans])
+    data = {"band": a.band, "lower": lower.tolist(), "upper": upper.tolist(), "model": a.model, "objective": a.objective,
+            "interval": a.interval, "horizon_intervals": a.horizon, "horizon_s": a.horizon * a.interval,
+            "replan_intervals": a.replan, "replan_s": a.replan * a.interval, "duration": a.duration,
+            "completed_until": end, "diverged_at": run.diverged_at,
+            "max_abs_error_after": None if met is None else met.max_after.tolist(),
+            "rms_error_after": None if met is None else met.rms_after.tolist(),
+            "at_limit_fraction": run.at_limit_fraction(lower, upper).tolist(),
+            "max_abs_error_all": np.max(np.abs(run.e), axis=0).tolist(),
+            "solves": len(run.plans), "status_counts": run.status_counts(), "fallbacks": run.fallbacks(),
+            "solve_seconds_mean": float(secs.mean()), "solve_seconds_max": float(secs.max()),
+            "iterations_mean": float(np.mean([p["iterations"] for p in run.plans])),
+            "wall_seconds": round(run.seconds, 1)}
+    (HERE / f"{name}.json").write_text(json.dumps(data, indent=1) + "\n")
+    plot(run, lower, upper, name, data)
+    return data
+
+
+def plot(run: RecedingRun, lower: np.ndarray, upper: np.ndarray, name: str, data: dict[str, Any]) -> None:
+    """y, y_d per output; u with the band per input."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    m = lower.size
+    fig, axes = plt.subplots(3, m, figsize=(5.5 * m, 8.5), sharex=True, squeeze=False)
+    for j in range(m):
+        ax = axes[0, j]
+        ax.plot(run.t, run.yd[:, j], "k--", lw=1.0, label=f"y{j + 1}d")
+        ax.plot(run.t, run.x[:, j], lw=1.1, label=f"y{j + 1} (true plant)")
+        ax.legend(fontsize=8)
+        mx = data["max_abs_error_after"]
+        ax.set_title(f"output {j + 1}" + ("" if mx is None else f": max |e| after 5 s = {mx[j]:.3g}"))
+        ax = axes[1, j]
+        ax.plot(run.t, run.e[:, j], lw=1.0)
+        ax.set_ylabel(f"e{j + 1}")
+        ax.axvline(TRANSIENT, color="0.6", lw=0.8, ls=":")
+        ax = axes[2, j]
+        ax.step(run.t, run.u[:, j], where="post", lw=0.9, label=f"u{j + 1}")
+        for lim in (lower[j], upper[j]):
+            ax.axhline(lim, color="r", lw=0.8, ls="--")
+        ax.set_title(f"input {j + 1}: band [{lower[j]:g}, {upper[j]:g}]")
+        ax.set_xlabel("t [s]")
+    div = data["diverged_at"]
+    fig.suptitle(f"receding horizon {name}: H = {data['horizon_s']:g} s, replan every {data['replan_s']:g} s, "
+                 f"model {data['model']}" + ("" if div is None else f", diverged at {div:.3f} s"))
+    fig.tight_layout()
+    fig.savefig(HERE / f"{name}.png", dpi=100)
+    plt.close(fig)
+
+
+def bound_numbers() -> dict[str, dict[str, Any]]:
+    """The bound per band: minimax max |e| after 5 s, the largest windowed bound, the l2 optimum's RMS."""
+    out = {}
+    for band in BANDS:
+        mm = json.loads((BOUND / f"{band}_minimax.json").read_text())
+        l2 = json.loads((BOUND / f"{band}_l2.json").read_text())
+        out[band] = {"max": mm["max_abs_error"], "window": mm["window_bound_max"], "rms": l2["rms_error"]}
+    return out
+
+
+def fmt(v: Any) -> str:
+    return " / ".join(f"{x:.3g}" for x in v)
+
+
+def table() -> str:
+    """metrics.md from every case JSON in this folder."""
+    b = bound_numbers()
+    rows = ["# Receding-horizon controller with preview on plant (52): every setting tried", "",
+            "Generated by `python docs/ablations/beyond/receding/run.py --table` from the case JSONs beside it. "
+            "Errors over t >= 5 s (e1 / e2), the true plant integrated by RK4 at 1 ms. Efficiency = ours / the "
+            "bound (`dobc-bound`, docs/reproduction/bound/<band>_minimax.json for max |e| and <band>_l2.json for "
+            "RMS). model `nominal`: F, G and the observer's Dhat held over the horizon; `true`: dF and d known "
+            "(reference point). The band is known to the controller (an assumption beyond the paper).", ""]
+    for band in BANDS:
+        bb = b[band]
+        rows += [f"## {band} band, lower {scaled_band_str(band)}", "",
+                 f"Bound: max |e| after 5 s {fmt(bb['max'])} (minimax optimum; largest windowed lower bound "
+                 f"{bb['window']:.3g}); RMS of the l2 optimum {fmt(bb['rms'])}.", "",
+                 "| model | H [s] | replan [s] | objective | completed | max \\|e\\| after 5 s | eff. (max) | "
+                 "RMS e after 5 s | eff. (RMS) | at a limit (u1 / u2) | solves: status | solve time mean / max [s] | "
+                 "wall [s] |", "|" + "---|" * 13]
+        for path in sorted(HERE.glob(f"{band}_*.json")):
+            d = json.loads(path.read_text())
+            done = "25 s" if d["diverged_at"] is None else f"diverged at {d['diverged_at']:.3f} s"
+            if d["diverged_at"] is None and d["completed_until"] < 24.99:
+                done = f"{d['completed_until']:.3g} s (shorter run)"
+            if d["max_abs_error_after"] is None:
+                mx = eff_m = rms = eff_r = "—"
+            else:
+                mx, rms = fmt(d["max_abs_error_after"]), fmt(d["rms_error_after"])
+                eff_m = fmt(np.divide(d["max_abs_error_after"], bb["max"]))
+                eff_r = fmt(np.divide(d["rms_error_after"], bb["rms"]))
+            sat = fmt(100 * np.asarray(d["at_limit_fraction"])) + " %"
+            status = ", ".join(f"{k} {v}" for k, v in d["status_counts"].items()) + f"; {d['fallbacks']} not used"
+            rows.append(f"| {d['model']} | {d['horizon_s']:g} | {d['replan_s']:g} | {d['objective']} | {done} | {mx} | "
+                        f"{eff_m} | {rms} | {eff_r} | {sat} | {d['solves']}: {status} | "
+                        f"{d['solve_seconds_mean']:.3f} / {d['solve_seconds_max']:.2f} | {d['wall_seconds']:g} |")
+        rows.append("")
+    return "\n".join(rows)
+
+
+def scaled_band_str(band: str) -> str:
+    s = BANDS[band]
+    return f"u1 x{s[0]:g}, u2 x{s[1]:g} of the printed [-2, 1.8] / [-1.5, 1.2]"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--band", choices=sorted(BANDS), default="printed")
+    ap.add_argument("--model", choices=("nominal", "true"), default="nominal")
+    ap.add_argument("--objective", choices=("l2", "minimax"), default="l2")
+    ap.add_argument("--horizon", type=int, default=20, help="N intervals per plan")
+    ap.add_argument("--replan", type=int, default=1, help="intervals applied per plan")
+    ap.add_argument("--interval", type=float, default=0.05, help="h [s]")
+    ap.add_argument("--duration", type=float, default=25.0)
+    ap.add_argument("--table", action="store_true", help="write metrics.md from the case JSONs")
+    a = ap.parse_args(argv)
+    if a.table:
+        (HERE / "metrics.md").write_text(table() + "\n")
+        return 0
+    values = validate(load_params_file(ROOT / "config" / "paper_sec5.yaml"))[0]
+    lower, upper = scaled_band(values, BANDS[a.band])
+    st = RecedingSettings(interval=a.interval, horizon=a.horizon, replan=a.replan, objective=a.objective,
+                          model=a.model)
+    run = run_receding(values, lower, upper, a.duration, st, progress=lambda s: print(s, flush=True))
+    data = write_outputs(run, lower, upper, a)
+    print(json.dumps(data), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
