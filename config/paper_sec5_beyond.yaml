@@ -44,6 +44,7 @@
     fuzzy_widths: [2.0]                         # exp(-0.5 (x - c)^2 / 4): sigma^2 = 4
     fuzzy_rules: diagonal                       # 7 rules, matches Lambda = 0.01 I7
     initial_weights: [0.2]                      # "W = 0.2" as printed (||W(0)|| = 0.748, see FINDINGS on Fig. 6)
+    observer_fuzzy_drive: true                  # BEYOND: the controller publishes W^T phi (fuzzy_term) for the observer's drive
 /**/reference_generator:
   ros__parameters:
     reference_type: sines                       # y1d = 0.5(1.6 sin t - sin 0.5t), y2d = 0.5(sin t + sin 0.5t)

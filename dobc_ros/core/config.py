@@ -38,6 +38,10 @@ ALL = NODES
 
 INF = float("inf")
 
+#: parameters that are a contract between nodes: every node that declares one must get the same value, given or by
+#: default (``observer_fuzzy_drive``: the observer joins the ``fuzzy_term`` the controller publishes only when true)
+AGREED = ("observer_fuzzy_drive",)
+
 
 @dataclass(frozen=True)
 class ParamSpec:
@@ -94,7 +98,7 @@ SCHEMA: dict[str, ParamSpec] = {s.name: s for s in [
     _spec("observer_gain", "double_array", [200.0], "Observer gain K: length 1 (K = k I), m (diagonal) or m*m (row-major, symmetric). Theorem 1: K - I > 0.", (OBSERVER,)),
     _spec("initial_disturbance_estimate", "double_array", [0.0, 0.1], "Dhat(0), length m; zhat(0) = Dhat(0) - K x_n(0).", (OBSERVER,), True),
     _spec("observer_drive", "string", "virtual_control", "virtual_control: eq. (46), driven by u_r (Section 5); plant_input: eq. (16), driven by G(x) v (Section 3); applied_input (beyond the paper, observer anti-windup): eq. (16) driven by G(x) u with the input the plant applied, u = sat(v) (the plant's applied_input topic). docs/BEYOND_THE_PAPER.md.", (OBSERVER,), True, choices=DRIVES),
-    _spec("observer_fuzzy_drive", "bool", False, "Beyond the paper (no double counting): add the controller's W^T phi to the observer's drive, so Dhat estimates D - W^T phi and the steady error e = W^T phi / (k0 gamma) of eqs. (46)-(48) vanishes. dobc-sim / compare / montecarlo only (the observer node refuses it). docs/BEYOND_THE_PAPER.md.", (OBSERVER,), True),
+    _spec("observer_fuzzy_drive", "bool", False, "Beyond the paper (no double counting): add the controller's W^T phi to the observer's drive, so Dhat estimates D - W^T phi and the steady error e = W^T phi / (k0 gamma) of eqs. (46)-(48) vanishes. Node suite: the controller publishes W^T phi of each sample on the fuzzy_term topic and the observer joins it like its drive; both nodes must get the same value (a parameters file that gives them different ones, or gives it to one only, is refused). docs/BEYOND_THE_PAPER.md.", (OBSERVER, CONTROLLER), True),
     # controller
     _spec("scheme", "string", "section5", "section5: eqs. (41), (48), (51); section4: eqs. (30), (31), (34), needs invertible G; computed_torque: baseline v = G^T (G G^T + delta I)^-1 (-F + tau), no observer, no fuzzy system, same k, gamma, delta and saturation; pd (n = 2): baseline v = M0 (Kp e + Kd e') with Kp = k_0 gamma, Kd = k_0 + gamma and M0 = G(x_0)^-1 (eq. (41) inverse) of the model at the first state, nothing else.", (CONTROLLER,), True, choices=SCHEMES),
     _spec("k", "double_array", [200.0], "[k_0, ..., k_{n-2}] of e_s, eq. (28), length n-1; the polynomial must be Hurwitz.", (CONTROLLER,)),
@@ -178,6 +182,8 @@ def load_params_file(path: str | Path | Sequence[str | Path], namespace: str = D
     * a parameter declared by several nodes (``n``, ``plant``,
       ``gain_determinant`` ...) must get the same value in each node that is
       given one, otherwise the nodes would disagree and the file is refused;
+      one of :data:`AGREED` must be the same in every node that declares it,
+      a node not given one counting with its default;
     * a name that is not a parameter of the package is refused, and so is a
       parameter given only to nodes that do not declare it (``gamma`` in the
       plant's section) or a section that applies to none of the four nodes
@@ -214,8 +220,9 @@ def load_params_file(path: str | Path | Sequence[str | Path], namespace: str = D
     merged: dict[str, Any] = {}
     given_by: dict[str, str] = {}
     undeclared: dict[str, str] = {}
+    resolved = {node: params_file.resolve(sections, name) for node, name in fqn.items()}
     for node, name in fqn.items():
-        for pname, value in params_file.resolve(sections, name).items():
+        for pname, value in resolved[node].items():
             if _rcl_own(pname):
                 continue
             if pname not in SCHEMA:
@@ -230,6 +237,13 @@ def load_params_file(path: str | Path | Sequence[str | Path], namespace: str = D
                                   f"but {value!r} for {name}")
             merged[pname] = value
             given_by.setdefault(pname, name)
+    for pname in (p for p in AGREED if p in merged):  # not given to any node: every one has the default
+        spec = SCHEMA[pname]
+        odd = next((node for node in spec.nodes if resolved[node].get(pname, spec.default) != merged[pname]), None)
+        if odd is not None:  # given to some of them only (two given values that differ are refused above)
+            raise ConfigError(f"config {where}: parameter {pname!r} is {merged[pname]!r} for {given_by[pname]} but "
+                              f"{spec.default!r} (its default: not given to it) for {fqn[odd]}; every node that declares "
+                              f"it ({', '.join(fqn[n] for n in spec.nodes)}) must get the same value")
     for pname, name in undeclared.items():
         if pname not in merged:
             owners = ", ".join(SCHEMA[pname].nodes)

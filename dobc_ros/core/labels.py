@@ -1,7 +1,7 @@
 """The component labels of every loop signal (``JointState.name``, CSV columns): the one place they are defined.
 
 ``x<i>_<j>`` is the (i-1)-th derivative of output j (the state, eq. 1), ``yd<k>_<j>`` the k-th derivative of
-the reference of output j, ``<prefix>_<j>`` one component of an m-vector (``v``, ``u``, ``ur``, ``dhat``).
+the reference of output j, ``<prefix>_<j>`` one component of an m-vector (``v``, ``u``, ``ur``, ``dhat``, ``wphi``).
 """
 
 from __future__ import annotations
@@ -30,3 +30,8 @@ def tracking_error_labels(m: int) -> list[str]:
 def weight_labels(r: int, m: int) -> list[str]:
     """``w_norm`` then ``W<rule>_<output>`` row-major; 1 + r m labels."""
     return ["w_norm"] + [f"W{i + 1}_{j + 1}" for i in range(r) for j in range(m)]
+
+
+def fuzzy_term_labels(m: int) -> list[str]:
+    """``wphi_1 .. wphi_m``: the fuzzy term W^T phi of the control law, eq. (48) (topic ``fuzzy_term``); m labels."""
+    return vector_labels("wphi", m)

@@ -2,9 +2,11 @@
 
 Subscribes ``state`` (x), ``reference`` (y_d and its derivatives) and ``disturbance_estimate`` (Dhat).
 Publishes ``virtual_control`` (u_r, eq. 48), ``command`` (v, eq. 41 or 30), ``tracking_error`` (e, e_s) and
-``fuzzy_weights`` (||W||_F, W), all stamped with the state sample they answer. The law and the weight update
-are :class:`dobc_ros.core.controller.AdaptiveFuzzyController`, the same code ``dobc-sim --mode sampled`` runs;
-when to compute is the node's :mod:`dobc_ros.sync` strategy.
+``fuzzy_weights`` (||W||_F, W), all stamped with the state sample they answer; with ``observer_fuzzy_drive: true``
+(beyond the paper, docs/BEYOND_THE_PAPER.md §2) also ``fuzzy_term``, the W^T phi of the law (W_k, the weights the
+law of sample k used), every sample: the observer adds it to its drive, as ``dobc-sim --mode sampled`` does.
+The law and the weight update are :class:`dobc_ros.core.controller.AdaptiveFuzzyController`, the same code
+``dobc-sim --mode sampled`` runs; when to compute is the node's :mod:`dobc_ros.sync` strategy.
 
 Lockstep: computes sample k once x_k, y_d(t_k) and Dhat_k (all stamped t_k) are in. Real time,
 ``realtime_trigger: sample`` (default): the same, on the arrival of the last of the three, so the command
@@ -34,17 +36,18 @@ from std_msgs.msg import Float64MultiArray
 from dobc_ros.core.build import build_controller, controller_gains
 from dobc_ros.core.config import CONTROLLER, monitor_every, n_rules
 from dobc_ros.core.errors import SingularGainError
-from dobc_ros.core.labels import reference_labels, state_labels, tracking_error_labels, vector_labels, weight_labels
+from dobc_ros.core.labels import fuzzy_term_labels, reference_labels, state_labels, tracking_error_labels, vector_labels, weight_labels
 from dobc_ros.exit_codes import ExitCode
 from dobc_ros.nodes.common import DobcNode, run_nodes
 from dobc_ros.robot_interface import StaleStop, saturate_command, to_command
 from dobc_ros.ros.lifecycle import ManagedNode
-from dobc_ros.ros.topics import LOOP_QOS, TOPIC_APPLIED, TOPIC_COMMAND, TOPIC_DISTURBANCE, TOPIC_ERROR, TOPIC_REFERENCE, TOPIC_STATE, TOPIC_VIRTUAL, TOPIC_WEIGHTS
+from dobc_ros.ros.topics import LOOP_QOS, TOPIC_APPLIED, TOPIC_COMMAND, TOPIC_DISTURBANCE, TOPIC_ERROR, TOPIC_FUZZY_TERM, TOPIC_REFERENCE, TOPIC_STATE, TOPIC_VIRTUAL, TOPIC_WEIGHTS
 from dobc_ros.sync import BACKLOG_PERIODS, Input, Joined, Outcome
 
 GAIN_PARAMS = ("k", "gamma", "beta", "adaptation_gain", "delta")
-#: published every sample; the others (monitor topics) only while they have a subscriber
-LOOP_OUTPUTS = (TOPIC_COMMAND, TOPIC_VIRTUAL)
+#: published every sample (fuzzy_term: with observer_fuzzy_drive only); the others (monitor topics) only while they
+#: have a subscriber
+LOOP_OUTPUTS = (TOPIC_COMMAND, TOPIC_VIRTUAL, TOPIC_FUZZY_TERM)
 #: the monitor topics ``monitor_rate`` thins out (real time)
 MONITORS = (TOPIC_ERROR, TOPIC_WEIGHTS)
 #: the inputs besides the state: the reference is held when stale; D̂ is dropped when stale (D̂ = 0 is used)
@@ -68,14 +71,16 @@ class AdaptiveFuzzyControllerNode(DobcNode, ManagedNode):
         self.labels = {TOPIC_STATE: state_labels(n, m), TOPIC_REFERENCE: reference_labels(n, m),
                        TOPIC_DISTURBANCE: vector_labels("dhat", m), TOPIC_VIRTUAL: vector_labels("ur", m),
                        TOPIC_COMMAND: vector_labels("v", m), TOPIC_ERROR: tracking_error_labels(m),
-                       TOPIC_WEIGHTS: weight_labels(n_rules(self.values), m), TOPIC_APPLIED: vector_labels("u", m)}
+                       TOPIC_WEIGHTS: weight_labels(n_rules(self.values), m), TOPIC_APPLIED: vector_labels("u", m),
+                       TOPIC_FUZZY_TERM: fuzzy_term_labels(m)}
         # robot interface: the robot's command goes out first (the robot waits for it), then the suite's topics
         self.robot_pub = self.create_publisher(Float64MultiArray, str(self.values["command_topic"]), LOOP_QOS) if self.robot else None
         self.stale_stop = StaleStop()
-        # command first: the plant waits for it; virtual_control next: the observer needs it at x_{k+1}
+        # command first: the plant waits for it; virtual_control (and fuzzy_term) next: the observer needs it at x_{k+1}
         mirrored = (TOPIC_APPLIED, TOPIC_STATE) if self.robot else ()  # no simulator publishes them on a robot
+        fuzzy_term = (TOPIC_FUZZY_TERM,) if self.values["observer_fuzzy_drive"] else ()  # no topic without the option
         self.pubs = {name: self.create_publisher(JointState, name, LOOP_QOS)
-                     for name in (TOPIC_COMMAND, TOPIC_VIRTUAL, TOPIC_ERROR, TOPIC_WEIGHTS, *mirrored)}
+                     for name in (TOPIC_COMMAND, TOPIC_VIRTUAL, *fuzzy_term, TOPIC_ERROR, TOPIC_WEIGHTS, *mirrored)}
         self.subscribe_state(lambda msg: self.on_input(TOPIC_STATE, msg))
         for topic in (TOPIC_REFERENCE, TOPIC_DISTURBANCE):
             self.create_subscription(JointState, topic, lambda msg, tp=topic: self.on_input(tp, msg), LOOP_QOS, raw=True)
@@ -147,8 +152,8 @@ class AdaptiveFuzzyControllerNode(DobcNode, ManagedNode):
         if not (np.all(np.isfinite(out.v)) and np.all(np.isfinite(out.ur))):
             self.status(DiagnosticStatus.ERROR, "non-finite control output: not published")
             return
-        W = self.ctrl.W
-        values = {TOPIC_COMMAND: lambda: out.v, TOPIC_VIRTUAL: lambda: out.ur,
+        W = self.ctrl.W  # W_k: update_weights below replaces it
+        values = {TOPIC_COMMAND: lambda: out.v, TOPIC_VIRTUAL: lambda: out.ur, TOPIC_FUZZY_TERM: lambda: W.T @ out.phi,
                   TOPIC_ERROR: lambda: np.concatenate((out.signals.E[0], out.signals.es)),
                   TOPIC_WEIGHTS: lambda: np.concatenate(([np.linalg.norm(W)], W.ravel()))}
         if self.robot_pub is not None:  # the robot interface: u = sat(v), eq. (40), sent once per sample

@@ -22,6 +22,10 @@ TOPIC_COMMAND = "command"
 TOPIC_APPLIED = "applied_input"
 TOPIC_ERROR = "tracking_error"
 TOPIC_WEIGHTS = "fuzzy_weights"
+#: W^T phi of the law of each sample, controller -> observer, with ``observer_fuzzy_drive: true`` only (beyond the
+#: paper); not in :data:`LOOP_TOPICS`: see :func:`recorders_matched`
+TOPIC_FUZZY_TERM = "fuzzy_term"
+#: the loop topics every run has: the plant's start gate asks every recorder for each of them
 LOOP_TOPICS = (TOPIC_REFERENCE, TOPIC_STATE, TOPIC_DISTURBANCE, TOPIC_VIRTUAL, TOPIC_COMMAND, TOPIC_APPLIED, TOPIC_ERROR,
                TOPIC_WEIGHTS)
 TOPIC_CLOCK = "/clock"
@@ -45,7 +49,11 @@ LOOP_NODES = ("disturbance_observer", "adaptive_fuzzy_controller", "reference_ge
 
 
 def recorders_matched(node: Any, count: int) -> bool:
-    """Every loop topic of ``node``'s namespace has ``count`` subscribers besides the :data:`LOOP_NODES`.
+    """Every topic of :data:`LOOP_TOPICS` in ``node``'s namespace has ``count`` subscribers besides the :data:`LOOP_NODES`.
+
+    Not :data:`TOPIC_FUZZY_TERM`: it exists only with ``observer_fuzzy_drive``, and a recorder of the loop topics (a
+    bag for ``bag export``, which does not read it, or a recorder of a fixed topic list) would hold the start for
+    ever; a ``bag record -a`` takes it up with the other topics it discovers.
 
     Counted by node name: with a plain count the controller's own subscription to ``disturbance_estimate`` (or
     the observer's to ``virtual_control``) stands in for a recorder that has not discovered the topic yet, and
