@@ -48,7 +48,7 @@ from ..core.observer import DisturbanceObserver
 from ..core.plants import Plant
 from .optimal import OBJECTIVES, Problem, Solution, solve
 from .symbolic import checked_dynamics, require_casadi
-from .verify import initial_guesses, saturated_fraction
+from .verify import initial_guesses, reference_states, saturated_fraction
 
 Array = NDArray[np.float64]
 
@@ -118,7 +118,10 @@ class RecedingRun:
     dhat : ndarray, shape (K, m)
         Observer estimate (``model="nominal"``; zeros with ``model="true"``).
     plans : list of dict
-        Per solve: ``t``, ``status``, ``success``, ``iterations``, ``seconds``, ``objective``.
+        Per solve: ``t``, ``status`` (of the solve used: the retry's if there was one), ``success``,
+        ``iterations``, ``seconds`` (both attempts), ``objective``, ``retried`` (the warm-started solve was not
+        usable and was repeated with the nodes on the reference), ``fallback`` (neither was usable: the previous
+        plan, shifted, was applied).
     diverged_at : float or None
         First time [s] the state left ``divergence_bound`` or became non-finite.
     first_plan : Solution or None
@@ -149,6 +152,10 @@ class RecedingRun:
     def status_counts(self) -> dict[str, int]:
         """How many solves ended with each IPOPT status."""
         return dict(Counter(str(p["status"]) for p in self.plans))
+
+    def retries(self) -> int:
+        """How many solves were repeated from nodes on the reference (the warm start failed)."""
+        return sum(1 for p in self.plans if p.get("retried"))
 
     def fallbacks(self) -> int:
         """How many solves were not used (the previous plan, shifted, was applied instead)."""
@@ -248,9 +255,16 @@ def run_receding(values: Mapping[str, Any], lower: Array, upper: Array, duration
         else:
             Xg, Ug = _shifted(prev, st.replan)
         sol = solve(p, Xg, Ug, "warm" if prev is not None else "exact-tracking", max_iter=st.max_iter, tol=st.tol)
+        retried = not _usable(sol)
+        if retried:  # once more with the nodes on the reference (a warm start near an escape can give nan)
+            Xr = reference_states(reference, p.node_times(), n, m)
+            again = solve(p, Xr, Ug, "retry: nodes on the reference", max_iter=st.max_iter, tol=st.tol)
+            again.seconds += sol.seconds
+            sol = again
         fallback = prev is not None and not _usable(sol)
         run.plans.append({"t": t, "status": sol.status, "success": sol.success, "iterations": sol.iterations,
-                          "seconds": sol.seconds, "objective": sol.objective, "fallback": fallback})
+                          "seconds": sol.seconds, "objective": sol.objective, "retried": retried,
+                          "fallback": fallback})
         if run.first_plan is None:
             run.first_plan = sol
         if fallback:  # keep the previous plan, moved on (what an MPC does when a solve fails)

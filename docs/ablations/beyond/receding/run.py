@@ -24,7 +24,7 @@ from dobc_ros.analysis.receding import RecedingRun, RecedingSettings, run_recedi
 from dobc_ros.analysis.tracking_bound import scaled_band
 from dobc_ros.core.config import load_params_file, validate
 from dobc_ros.core.labels import state_labels, vector_labels
-from dobc_ros.core.records import write_csv
+from dobc_ros.core.records import columns_of, read_csv, write_csv
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[3]
@@ -57,7 +57,10 @@ def write_outputs(run: RecedingRun, lower: np.ndarray, upper: np.ndarray, a: arg
             "rms_error_after": None if met is None else met.rms_after.tolist(),
             "at_limit_fraction": run.at_limit_fraction(lower, upper).tolist(),
             "max_abs_error_all": np.max(np.abs(run.e), axis=0).tolist(),
-            "solves": len(run.plans), "status_counts": run.status_counts(), "fallbacks": run.fallbacks(),
+            # a diverged run: the error before the escape (on [5 s, t_div - 1 s])
+            "max_abs_error_before_escape": None if run.diverged_at is None or end < TRANSIENT + 1.0 else
+            np.max(np.abs(run.e[(run.t >= TRANSIENT) & (run.t <= end - 1.0)]), axis=0).tolist(),
+            "solves": len(run.plans), "status_counts": run.status_counts(), "retries": run.retries(), "fallbacks": run.fallbacks(),
             "solve_seconds_mean": float(secs.mean()), "solve_seconds_max": float(secs.max()),
             "iterations_mean": float(np.mean([p["iterations"] for p in run.plans])),
             "wall_seconds": round(run.seconds, 1)}
@@ -125,7 +128,7 @@ def table() -> str:
             "(reference point). The band is known to the controller (an assumption beyond the paper).", ""]
     for band in BANDS:
         bb = b[band]
-        rows += [f"## {band} band, lower {scaled_band_str(band)}", "",
+        rows += [f"## {band} band: {scaled_band_str(band)}", "",
                  f"Bound: max |e| after 5 s {fmt(bb['max'])} (minimax optimum; largest windowed lower bound "
                  f"{bb['window']:.3g}); RMS of the l2 optimum {fmt(bb['rms'])}.", "",
                  "| model | H [s] | replan [s] | objective | completed | max \\|e\\| after 5 s | eff. (max) | "
@@ -133,7 +136,14 @@ def table() -> str:
                  "wall [s] |", "|" + "---|" * 13]
         for path in sorted(HERE.glob(f"{band}_*.json")):
             d = json.loads(path.read_text())
+            if d["diverged_at"] is not None and "max_abs_error_before_escape" not in d:  # a JSON from before the key
+                cols, data = read_csv(path.with_suffix(".csv"))
+                t, e = data[:, 0], columns_of(cols, data, "e")
+                keep = (t >= TRANSIENT) & (t <= d["completed_until"] - 1.0)
+                d["max_abs_error_before_escape"] = np.max(np.abs(e[keep]), axis=0).tolist()
             done = "25 s" if d["diverged_at"] is None else f"diverged at {d['diverged_at']:.3f} s"
+            if d.get("max_abs_error_before_escape") is not None:
+                done += f" (max \\|e\\| on [5 s, t_div - 1 s]: {fmt(d['max_abs_error_before_escape'])})"
             if d["diverged_at"] is None and d["completed_until"] < 24.99:
                 done = f"{d['completed_until']:.3g} s (shorter run)"
             if d["max_abs_error_after"] is None:
@@ -143,7 +153,7 @@ def table() -> str:
                 eff_m = fmt(np.divide(d["max_abs_error_after"], bb["max"]))
                 eff_r = fmt(np.divide(d["rms_error_after"], bb["rms"]))
             sat = fmt(100 * np.asarray(d["at_limit_fraction"])) + " %"
-            status = ", ".join(f"{k} {v}" for k, v in d["status_counts"].items()) + f"; {d['fallbacks']} not used"
+            status = ", ".join(f"{k} {v}" for k, v in d["status_counts"].items()) + f"; {d.get('retries', '?')} retried, {d['fallbacks']} not used"
             rows.append(f"| {d['model']} | {d['horizon_s']:g} | {d['replan_s']:g} | {d['objective']} | {done} | {mx} | "
                         f"{eff_m} | {rms} | {eff_r} | {sat} | {d['solves']}: {status} | "
                         f"{d['solve_seconds_mean']:.3f} / {d['solve_seconds_max']:.2f} | {d['wall_seconds']:g} |")
