@@ -5,7 +5,8 @@ One case per call; ``--table`` writes metrics.md from every case's JSON:
     python docs/ablations/beyond/receding/run.py --band printed --model nominal --horizon 20
     python docs/ablations/beyond/receding/run.py --table
 
-A case writes ``<name>.csv`` (dobc-sim's columns t, x, yd, e, v, u, dhat; v = u: the plan is inside the band),
+A case writes ``<name>.csv`` (dobc-sim's columns t, x, yd, e, v, u, dhat, every 20 ms; v = u: the plan is inside
+the band),
 ``<name>.json`` (metrics, solver statistics) and ``<name>.png`` (y, y_d, u with the band). The bound numbers
 are read from docs/reproduction/bound/*.json (``dobc-bound``, same plant, band, reference and x(0)).
 """
@@ -31,6 +32,8 @@ ROOT = HERE.parents[3]
 BOUND = ROOT / "docs" / "reproduction" / "bound"
 BANDS = {"printed": (1.0, 1.0), "working": (15.0, 2.5)}
 TRANSIENT = 5.0
+#: the CSV keeps every CSV_EVERY-th plant sample (1 ms step): 20 ms; the metrics use every sample
+CSV_EVERY = 20
 
 
 def case_name(a: argparse.Namespace) -> str:
@@ -45,7 +48,8 @@ def write_outputs(run: RecedingRun, lower: np.ndarray, upper: np.ndarray, a: arg
     name = case_name(a)
     cols = ["t", *state_labels(n, m), *vector_labels("yd", m), *vector_labels("e", m), *vector_labels("v", m),
             *vector_labels("u", m), *vector_labels("dhat", m)]
-    write_csv(HERE / f"{name}.csv", cols, np.column_stack([run.t, run.x, run.yd, run.e, run.u, run.u, run.dhat]))
+    rows = np.column_stack([run.t, run.x, run.yd, run.e, run.u, run.u, run.dhat])
+    write_csv(HERE / f"{name}.csv", cols, rows[::CSV_EVERY])  # every 20 ms: the 1 ms record is 7 MB a case
     end = float(run.t[-1])
     met = run.metrics(lower, upper, TRANSIENT) if end > TRANSIENT else None
     secs = np.array([p["seconds"] for p in run.plans])
@@ -125,14 +129,19 @@ def table() -> str:
             "Errors over t >= 5 s (e1 / e2), the true plant integrated by RK4 at 1 ms. Efficiency = ours / the "
             "bound (`dobc-bound`, docs/reproduction/bound/<band>_minimax.json for max |e| and <band>_l2.json for "
             "RMS). model `nominal`: F, G and the observer's Dhat held over the horizon; `true`: dF and d known "
-            "(reference point). The band is known to the controller (an assumption beyond the paper).", ""]
+            "(reference point). The band is known to the controller (an assumption beyond the paper). "
+            "A solve whose result is not usable (not converged, nan) is repeated once with the nodes on the reference "
+            "(\"retried\"); if that fails too the previous plan, shifted, is applied (\"not used\"). "
+            "`before_retry/printed_nominal_N40_r1.json` is the printed-band H = 2 s nominal case run before the retry "
+            "existed (36 solves Invalid_Number_Detected, each replaced by the shifted previous plan): it diverged at "
+            "23.888 s; with the retry (1 solve retried) the same case stays bounded for 25 s.", ""]
     for band in BANDS:
         bb = b[band]
         rows += [f"## {band} band: {scaled_band_str(band)}", "",
                  f"Bound: max |e| after 5 s {fmt(bb['max'])} (minimax optimum; largest windowed lower bound "
                  f"{bb['window']:.3g}); RMS of the l2 optimum {fmt(bb['rms'])}.", "",
                  "| model | H [s] | replan [s] | objective | completed | max \\|e\\| after 5 s | eff. (max) | "
-                 "RMS e after 5 s | eff. (RMS) | at a limit (u1 / u2) | solves: status | solve time mean / max [s] | "
+                 "RMS e after 5 s | eff. (RMS; of ‖e‖) | at a limit (u1 / u2) | solves: status | solve time mean / max [s] | "
                  "wall [s] |", "|" + "---|" * 13]
         for path in sorted(HERE.glob(f"{band}_*.json")):
             d = json.loads(path.read_text())
@@ -152,13 +161,21 @@ def table() -> str:
                 mx, rms = fmt(d["max_abs_error_after"]), fmt(d["rms_error_after"])
                 eff_m = fmt(np.divide(d["max_abs_error_after"], bb["max"]))
                 eff_r = fmt(np.divide(d["rms_error_after"], bb["rms"]))
+                eff_r += f" (‖e‖: {np.linalg.norm(d['rms_error_after']) / np.linalg.norm(bb['rms']):.3g})"
             sat = fmt(100 * np.asarray(d["at_limit_fraction"])) + " %"
-            status = ", ".join(f"{k} {v}" for k, v in d["status_counts"].items()) + f"; {d.get('retries', '?')} retried, {d['fallbacks']} not used"
+            status = ", ".join(f"{k} {v}" for k, v in d["status_counts"].items()) + f"; {retries(d)} retried, {d['fallbacks']} not used"
             rows.append(f"| {d['model']} | {d['horizon_s']:g} | {d['replan_s']:g} | {d['objective']} | {done} | {mx} | "
                         f"{eff_m} | {rms} | {eff_r} | {sat} | {d['solves']}: {status} | "
                         f"{d['solve_seconds_mean']:.3f} / {d['solve_seconds_max']:.2f} | {d['wall_seconds']:g} |")
         rows.append("")
     return "\n".join(rows)
+
+
+def retries(d: dict[str, Any]) -> str:
+    """Retried solves; a case run before retries existed and in which every solve converged had none."""
+    if "retries" in d:
+        return str(d["retries"])
+    return "0" if d["fallbacks"] == 0 and set(d["status_counts"]) <= {"Solve_Succeeded"} else "?"
 
 
 def scaled_band_str(band: str) -> str:
