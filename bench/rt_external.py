@@ -30,6 +30,7 @@ reader history deep enough for the whole run, so the observer costs the loop as 
 ``--variant LABEL:KEY=VAL,...`` runs the same set with another environment (``tree=PATH`` puts another source
 tree first on PYTHONPATH, e.g. a ``git archive`` of an earlier commit; ``chrt=PRIO`` starts dobc-launch under
 ``chrt -f PRIO``, SCHED_FIFO, inherited by every node process and thread; ``taskset=CPUS`` under ``taskset -c``;
+``param.NAME=YAML`` sets a parameter in the config copy; ``record=1`` records a bag, as ``--record``, for that variant;
 any other KEY=VAL is an environment variable): variants are interleaved per repeat.
 
 Usage::
@@ -161,7 +162,7 @@ def run_once(obs: Observer, config: Path, duration: float, domain_id: int, compo
     obs.reset()
     env = ros_env(domain_id)
     tree = env_extra.get("tree")
-    env.update({k: v for k, v in env_extra.items() if k not in ("tree", "chrt", "taskset") and not k.startswith("param.")})
+    env.update({k: v for k, v in env_extra.items() if k not in ("tree", "chrt", "taskset", "record") and not k.startswith("param.")})
     if tree:
         env["PYTHONPATH"] = tree + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     cmd = [LAUNCH, "--mode", "realtime", "--config", str(config), "--duration", str(duration), "--quiet",
@@ -251,7 +252,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--transient", type=float, default=2.0, help="s excluded from the RMS (as bench/realtime_tracking.py)")
     ap.add_argument("--variant", action="append", default=[], metavar="LABEL[:KEY=VAL,...]",
                     help="environment of a variant (tree=PATH: that source tree first on PYTHONPATH; param.NAME=YAML: "
-                         "a parameter of every node that has it in its section or in /**); default: 'here'")
+                         "a parameter of every node that has it in its section or in /**; record=1: --record for this variant "
+                         "only); default: 'here'")
     ap.add_argument("--set", action="append", default=[], metavar="PARAM=YAML", help="extra parameter for every node (also in a node's own section that sets it)")
     ap.add_argument("--record", action="store_true", help="a msg-tools bag record -a all through every run")
     ap.add_argument("--domain-id", type=int, default=214)
@@ -289,7 +291,7 @@ def main(argv: list[str] | None = None) -> int:
                             key = f"{label} {lay} {rate:g}"
                             r = run_once(obs, cfg, a.duration, a.domain_id, lay == "composed", env,
                                          Path(tmp) / f"log-{label}-{lay}-{rate:g}-{rep}",
-                                         record=Path(tmp) / f"bag-{label}-{lay}-{rate:g}-{rep}" if a.record else None)
+                                         record=Path(tmp) / f"bag-{label}-{lay}-{rate:g}-{rep}" if a.record or env.get("record") else None)
                             r.update(figures(obs, values, a.duration, a.transient, sims[rate], r["code"] == 0, a.skip))
                             results.setdefault(key, []).append(r)
                             lat = r["latency_ms"]

@@ -32,13 +32,18 @@ def main() -> int:
     # raw: a take costs a few us, so the collector keeps up with any lockstep rate (the reader's queue is bounded
     # too); the messages are deserialised by rclpy after the run
     raws: dict[str, list[bytes]] = {t: [] for t in TOPICS}
-    for t in TOPICS:
-        node.create_subscription(JointState, t, raws[t].append, qos, raw=True)
+    subs = {t: node.create_subscription(JointState, t, raws[t].append, qos, raw=True) for t in TOPICS}
     print("collector ready", flush=True)
     end = time.monotonic() + seconds
     last_change, last_count = time.monotonic(), 0
     while time.monotonic() < end:
-        rclpy.spin_once(node, timeout_sec=0.05)
+        rclpy.spin_once(node, timeout_sec=0.05)  # waits for the next message (and keeps the graph served)
+        # then empties every reader's queue directly: far faster than one executor callback per message, so a
+        # collector that was descheduled catches up with any lockstep rate
+        for t, sub in subs.items():
+            with sub.handle:
+                while (taken := sub.handle.take_message(sub.msg_type, True)) is not None:
+                    raws[t].append(taken[0])
         c = len(raws["applied_input"])
         if c != last_count:
             last_change, last_count = time.monotonic(), c

@@ -113,3 +113,17 @@ def test_faults_rate_judges_against_80_percent(tmp_path, storm, flood, ok):
 def test_lockstep_cpu_smoke():
     out = _run("lockstep_cpu.py", "--repeats", "1", "--short", "0.1", "--long", "0.3", "--domain-id", DOMAIN)
     assert "| processes |" in out and "| composed |" in out, out
+
+
+@pytest.mark.timeout(300)
+def test_rt_external_variant_with_parameter_and_recorder_smoke(tmp_path):
+    out = _run("rt_external.py", "--layouts", "composed", "--rates", "100", "--duration", "1.5", "--repeats", "1",
+               "--skip", "0.5", "--transient", "0.5", "--domain-id", DOMAIN, "--set", "time_mode=realtime",
+               "--variant", "mon:record=1,param.monitor_rate=10", "--json", str(tmp_path / "rt.json"))
+    assert "| mon composed 100 | 1 (1) |" in out, out
+
+
+@pytest.mark.timeout(300)
+def test_lockstep_writer_depth_smoke():
+    out = _run("lockstep_writer_depth.py", "--before", str(ROOT), "--duration", "0.3", "--repeats", "1", "--domain-id", DOMAIN)
+    assert "before: median wall" in out and "after: median wall" in out, out

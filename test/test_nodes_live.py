@@ -268,3 +268,33 @@ def test_realtime_run_tracks_within_tolerance_of_sampled_simulation(tmp_path, la
     print(f"RMS e after 2 s: real time {rms_rt}, sampled simulation {rms_sim}; max |e| {np.abs(e_rt).max(axis=0)}")
     assert np.all(rms_rt <= 1.5 * rms_sim + 0.01), (rms_rt, rms_sim)
     assert np.all(np.abs(e_rt).max(axis=0) <= 0.15)
+
+
+def test_lockstep_recorder_paused_loses_no_sample(tmp_path):
+    """A recorder descheduled for a while (SIGSTOP 0.3 s, as a loaded host does) still gets every sample of a lockstep
+    run: the loop's writers keep the last LOCKSTEP_WRITER_DEPTH samples for it (with the real-time depth of 100 it
+    lost the samples of the pause: the composed loop runs ~1000-1700 steps/s)."""
+    import signal
+
+    import yaml
+
+    config = ROOT / "config" / "paper_sec5_working.yaml"
+    out = tmp_path / "lockstep.csv"
+    plant = tmp_path / "plant.yaml"
+    plant.write_text(yaml.safe_dump({"/dobc/plant_simulator": {"ros__parameters": {"stop_time": 3.0, "start_after_subscribers": 4}}}))
+    with Processes(logdir=tmp_path) as procs:
+        col = procs.start("collector", [sys.executable, str(ROOT / "test" / "collector.py"), str(out), "120"])
+        comp = procs.start("composed", [sys.executable, "-m", "dobc_ros.nodes.composed", "--ros-args", "-r", "__ns:=/dobc",
+                                        "--params-file", str(config), "--params-file", str(plant)])
+        assert wait_for(lambda: "peers matched" in procs.log("composed"), 60), procs.log("composed")
+        time.sleep(0.2)
+        col.send_signal(signal.SIGSTOP)
+        time.sleep(0.3)
+        col.send_signal(signal.SIGCONT)
+        assert comp.wait(150) == 0, procs.log("composed")
+        col.wait(30)
+    cols, data = read_csv(out)
+    values, _ = validate(load_params_file(config))
+    sim = simulate(values, "sampled", 3.0)
+    assert data.shape == sim.data.shape == (3001, 18), (data.shape, procs.log("collector"))
+    assert_allclose(data, sim.data, rtol=0, atol=1e-9)

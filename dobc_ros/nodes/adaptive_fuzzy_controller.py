@@ -74,12 +74,12 @@ class AdaptiveFuzzyControllerNode(DobcNode, ManagedNode):
                        TOPIC_WEIGHTS: weight_labels(n_rules(self.values), m), TOPIC_APPLIED: vector_labels("u", m),
                        TOPIC_FUZZY_TERM: fuzzy_term_labels(m)}
         # robot interface: the robot's command goes out first (the robot waits for it), then the suite's topics
-        self.robot_pub = self.create_publisher(Float64MultiArray, str(self.values["command_topic"]), LOOP_QOS) if self.robot else None
+        self.robot_pub = self.create_publisher(Float64MultiArray, str(self.values["command_topic"]), self.writer_qos) if self.robot else None
         self.stale_stop = StaleStop()
         # command first: the plant waits for it; virtual_control (and fuzzy_term) next: the observer needs it at x_{k+1}
         mirrored = (TOPIC_APPLIED, TOPIC_STATE) if self.robot else ()  # no simulator publishes them on a robot
         fuzzy_term = (TOPIC_FUZZY_TERM,) if self.values["observer_fuzzy_drive"] else ()  # no topic without the option
-        self.pubs = {name: self.create_publisher(JointState, name, LOOP_QOS)
+        self.pubs = {name: self.create_publisher(JointState, name, self.writer_qos)
                      for name in (TOPIC_COMMAND, TOPIC_VIRTUAL, *fuzzy_term, TOPIC_ERROR, TOPIC_WEIGHTS, *mirrored)}
         self.subscribe_state(lambda msg: self.on_input(TOPIC_STATE, msg))
         for topic in (TOPIC_REFERENCE, TOPIC_DISTURBANCE):

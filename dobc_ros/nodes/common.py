@@ -10,6 +10,7 @@ import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
+from rclpy.qos import QoSProfile
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
 
@@ -20,7 +21,7 @@ from dobc_ros.ros.diagnostics import Diagnostics
 from dobc_ros.ros.executor import make_executor, plain_callback, run_nodes, spin_until
 from dobc_ros.ros.lifecycle import ManagedNode
 from dobc_ros.ros.parameters import NodeParameters
-from dobc_ros.ros.topics import DIAGNOSTICS_QOS, LOOP_QOS, TOPIC_STATE
+from dobc_ros.ros.topics import DIAGNOSTICS_QOS, LOCKSTEP_WRITER_QOS, LOOP_QOS, TOPIC_STATE
 from dobc_ros.ros.wire import JointStateCodec, decode_any
 from dobc_ros.sync import Input, LockstepJoin, LoopTiming, Now, RealtimeJoin, Sample
 
@@ -56,6 +57,11 @@ class DobcNode(Node):
 
     def build(self) -> None:
         """The node's core, publishers, subscriptions and timers (a node that builds in ``__init__`` has none here)."""
+
+    @property
+    def writer_qos(self) -> QoSProfile:
+        """QoS of the node's loop publishers: the loop's, with a deeper history in lockstep (``LOCKSTEP_WRITER_QOS``)."""
+        return LOCKSTEP_WRITER_QOS if self.params.lockstep else LOOP_QOS
 
     def codec(self, labels: Sequence[str]) -> JointStateCodec:
         """The serialised-message codec of one label set (made once per node and label set)."""

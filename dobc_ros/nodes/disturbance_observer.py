@@ -49,7 +49,7 @@ class DisturbanceObserverNode(DobcNode, ManagedNode):
         #: the drive's inputs: the drive, and the controller's W^T phi with observer_fuzzy_drive (joined alike)
         self.drive_inputs = (self.drive_topic, TOPIC_FUZZY_TERM) if self.obs.fuzzy_drive else (self.drive_topic,)
         self.dhat_labels = vector_labels("dhat", self.m)
-        self.pub = self.create_publisher(JointState, TOPIC_DISTURBANCE, LOOP_QOS)
+        self.pub = self.create_publisher(JointState, TOPIC_DISTURBANCE, self.writer_qos)
         self.subscribe_state(lambda msg: self.on_input(TOPIC_STATE, msg))
         for topic in self.drive_inputs:
             self.create_subscription(JointState, topic, lambda msg, tp=topic: self.on_input(tp, msg), LOOP_QOS, raw=True)

@@ -72,14 +72,14 @@ class PlantSimulator(DobcNode):
         self.order, self.hold = CommandOrder(), CommandHold(np.zeros(self.m))
         if self.robot:
             self.joints = [str(j) for j in v["joints"]]
-            self.pub_state = self.create_publisher(JointState, str(v["joint_states_topic"]), LOOP_QOS)
+            self.pub_state = self.create_publisher(JointState, str(v["joint_states_topic"]), self.writer_qos)
             self.pub_applied = None
             self.create_subscription(Float64MultiArray, str(v["command_topic"]), self.on_robot_command, LOOP_QOS)
             self.get_logger().info(f"robot interface: JointState on {v['joint_states_topic']} (joints {', '.join(self.joints)}), "
                                    f"Float64MultiArray on {v['command_topic']}")
         else:
-            self.pub_state = self.create_publisher(JointState, TOPIC_STATE, LOOP_QOS)
-            self.pub_applied = self.create_publisher(JointState, TOPIC_APPLIED, LOOP_QOS)
+            self.pub_state = self.create_publisher(JointState, TOPIC_STATE, self.writer_qos)
+            self.pub_applied = self.create_publisher(JointState, TOPIC_APPLIED, self.writer_qos)
             self.create_subscription(JointState, TOPIC_COMMAND, self.on_command, LOOP_QOS, raw=True)
         self.u = np.zeros(self.m)  # the input applied over the last period (a robot's effort without MuJoCo)
         self.gate = StartGate()

@@ -19,7 +19,7 @@ from dobc_ros.core.config import REFERENCE, cross_check
 from dobc_ros.core.errors import ConfigError
 from dobc_ros.core.labels import reference_labels, state_labels
 from dobc_ros.nodes.common import DobcNode, run_nodes
-from dobc_ros.ros.topics import LOOP_QOS, TOPIC_REFERENCE, TOPIC_STATE
+from dobc_ros.ros.topics import TOPIC_REFERENCE, TOPIC_STATE
 from dobc_ros.sync import Joined, Outcome, RealtimeJoin
 
 
@@ -31,7 +31,7 @@ class ReferenceGenerator(DobcNode):
         self.ref = build_reference(self.values)
         self.labels = reference_labels(self.n, self.m)
         self.state_labels = state_labels(self.n, self.m)
-        self.pub = self.create_publisher(JointState, TOPIC_REFERENCE, LOOP_QOS)
+        self.pub = self.create_publisher(JointState, TOPIC_REFERENCE, self.writer_qos)
         self.state_sub = self.subscribe_state(self.on_state)
         self.sync = self.join_strategy(TOPIC_STATE, [], timed=False)
         self.t0: int | None = None

@@ -9,6 +9,16 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 #: every loop topic: reliable + keep-last, deep enough that echo and bag recording see every message
 LOOP_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100,
                       durability=DurabilityPolicy.VOLATILE)
+#: lockstep writers keep this many samples for a reader that falls behind: nothing paces the lockstep loop by its
+#: recorders, and the reliable protocol can repair a sample a paused reader missed only while the writer still holds
+#: it, which has to last until the reader asks again (Fast DDS's heartbeat period is 3 s by default). Measured with a
+#: collector SIGSTOPped for 0.3 s in a 3 s composed run (~1000-1700 steps/s; test_nodes_live.py::
+#: test_lockstep_recorder_paused_loses_no_sample): depth 100 lost ~270 samples, 1000 lost 5-40 (those written as the
+#: reader stopped) in 4 of 10 runs, 5000 none in 10; the same CPU, wall time and RSS as 100 over 10 s runs (a volatile
+#: writer drops acknowledged samples). KEEP_ALL is not used: a reader killed mid-run made ``publish`` fail.
+LOCKSTEP_WRITER_DEPTH = 5000
+LOCKSTEP_WRITER_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+                                 depth=LOCKSTEP_WRITER_DEPTH, durability=DurabilityPolicy.VOLATILE)
 #: /clock: reliable publisher, compatible with rclpy's best-effort TimeSource subscription
 CLOCK_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10)
 #: /diagnostics: the usual reliable keep-last-10
