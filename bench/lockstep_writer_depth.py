@@ -23,7 +23,6 @@ import time
 from pathlib import Path
 
 import yaml
-
 from _common import ROOT, header, ros_env
 
 
