@@ -131,3 +131,23 @@ def test_the_robot_interface_needs_the_joints_named_and_n_2():
             validate({"robot_interface": "joint_states", **over})
     with pytest.raises(ConfigError, match="one of dobc, joint_states"):
         validate({"robot_interface": "ros2_control"})
+
+
+@pytest.mark.parametrize("size", [1, 4, 64, 65, 500])
+def test_check_values_refuses_every_bad_value_wherever_it_is(size):
+    """Every non-finite or absurd value is refused, at every position and size, with its cause; the limit itself passes."""
+    from dobc_ros.messages import MAGNITUDE_LIMIT, check_values
+
+    check_values(np.zeros(size))
+    check_values(np.full(size, MAGNITUDE_LIMIT))  # at the limit: accepted (its sum overflows nothing: 500e12)
+    check_values(np.full(size, -MAGNITUDE_LIMIT))
+    for pos in sorted({0, size // 2, size - 1}):
+        for bad, cause in ((math.nan, "non-finite value"), (math.inf, "non-finite value"), (-math.inf, "non-finite value"),
+                           (1.01 * MAGNITUDE_LIMIT, "absurd magnitude"), (-1e300, "absurd magnitude")):
+            v = np.ones(size)
+            v[pos] = bad
+            with pytest.raises(MessageError, match=f"^{cause}"):
+                check_values(v)
+    check_values(np.zeros(0))  # nothing to refuse
+    with pytest.raises(MessageError, match="^absurd magnitude"):  # finite values whose sum overflows: still refused
+        check_values(np.array([1e308, 1e308]))
