@@ -15,6 +15,9 @@ what a real controller knows:
   drive eq. (46) with. ``model="true"`` gives the controller ``dF`` and ``d``
   exactly (a reference point, not a realisable controller): the gap to the
   omniscient bound then is what causality and the finite horizon cost;
+  ``model="held"`` (a diagnostic, not realisable either) is ``nominal`` with the
+  exact ``dF + d`` at ``(x(t_k), t_k)`` in place of ``Dhat(t_k)``: it separates the
+  error of holding the disturbance constant over the horizon from the observer's;
 - the reference ``y_d`` over the horizon (preview: it is a known signal,
   published by the reference generator);
 - the band: **an assumption beyond the paper**, whose band is unknown to the
@@ -52,7 +55,7 @@ from .verify import initial_guesses, reference_states, saturated_fraction
 
 Array = NDArray[np.float64]
 
-MODELS = ("nominal", "true")
+MODELS = ("nominal", "true", "held")
 
 
 @dataclass
@@ -71,7 +74,7 @@ class RecedingSettings:
         RK4 substeps per interval in the solver.
     objective : {"l2", "minimax"}
         Cost over the horizon (:mod:`dobc_ros.analysis.optimal`).
-    model : {"nominal", "true"}
+    model : {"nominal", "true", "held"}
         What the controller knows (module docstring).
     step : float
         RK4 step [s] of the true plant, and the observer's period.
@@ -246,8 +249,11 @@ def run_receding(values: Mapping[str, Any], lower: Array, upper: Array, duration
     t = float(t_start)
     prev: Solution | None = None
     for k in range(plans):
-        dhat = observer.estimate(x) if observer is not None else np.zeros(m)
-        f = f_known if observer is None else model_function(f_known, n, m, dhat)
+        if st.model == "held":  # diagnostic: the exact dF + d at (x(t_k), t_k), held over the horizon
+            dhat = np.asarray(plant.true_lumped(x, t), dtype=float)
+        else:
+            dhat = observer.estimate(x) if observer is not None else np.zeros(m)
+        f = f_known if st.model == "true" else model_function(f_known, n, m, dhat)
         p = Problem(f, n, m, reference, x.copy(), x.copy(), lower, upper, t, st.horizon, st.interval, st.substeps,
                     t, st.objective, bound)
         if prev is None:
@@ -300,7 +306,7 @@ def run_receding(values: Mapping[str, Any], lower: Array, upper: Array, duration
         ts.append(t)
         xs.append(x)
         us.append(us[-1])
-        ds.append(observer.estimate(x) if observer is not None else np.zeros(m))
+        ds.append(observer.estimate(x) if observer is not None else ds[-1])
     run.t = np.asarray(ts, dtype=float)
     run.x = np.asarray(xs, dtype=float).reshape(-1, n * m)
     run.yd = np.array([np.asarray(reference(tt, 0))[0] for tt in run.t], dtype=float).reshape(-1, m)

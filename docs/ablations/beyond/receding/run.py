@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from dobc_ros.analysis.receding import RecedingRun, RecedingSettings, run_receding
+from dobc_ros.analysis.receding import MODELS, RecedingRun, RecedingSettings, run_receding
 from dobc_ros.analysis.tracking_bound import scaled_band
 from dobc_ros.core.config import load_params_file, validate
 from dobc_ros.core.labels import state_labels, vector_labels
@@ -65,6 +65,8 @@ def write_outputs(run: RecedingRun, lower: np.ndarray, upper: np.ndarray, a: arg
             "max_abs_error_before_escape": None if run.diverged_at is None or end < TRANSIENT + 1.0 else
             np.max(np.abs(run.e[(run.t >= TRANSIENT) & (run.t <= end - 1.0)]), axis=0).tolist(),
             "solves": len(run.plans), "status_counts": run.status_counts(), "retries": run.retries(), "fallbacks": run.fallbacks(),
+            "retried_at": [round(q["t"], 3) for q in run.plans if q.get("retried")],
+            "not_used_at": [round(q["t"], 3) for q in run.plans if q.get("fallback")],
             "solve_seconds_mean": float(secs.mean()), "solve_seconds_max": float(secs.max()),
             "iterations_mean": float(np.mean([p["iterations"] for p in run.plans])),
             "wall_seconds": round(run.seconds, 1)}
@@ -186,7 +188,7 @@ def scaled_band_str(band: str) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--band", choices=sorted(BANDS), default="printed")
-    ap.add_argument("--model", choices=("nominal", "true"), default="nominal")
+    ap.add_argument("--model", choices=MODELS, default="nominal")
     ap.add_argument("--objective", choices=("l2", "minimax"), default="l2")
     ap.add_argument("--horizon", type=int, default=20, help="N intervals per plan")
     ap.add_argument("--replan", type=int, default=1, help="intervals applied per plan")
