@@ -51,8 +51,9 @@ def test_from_the_reference_with_a_wide_band_it_tracks(model):
     # start on x_d(3 s), away from the singular points of G (x22 = 0 at 1.87 / 5.15 s, x11 = x12 = 0 at 2 pi k);
     # band x100. With inputs held for h = 50 ms the reachable accuracy is of the order of the acceleration change
     # over one hold times h^2 (|y_d'''| h^3 ~ 1e-4); measured 8.6e-5 / 2.1e-5 ("true") and 1.4e-4 / 2.3e-4
-    # ("nominal": the observer starts from D^(0) = (0, 0.1), not from dF + d). A plan shifted by one interval
-    # in time would give |y_d'| h ~ 0.04, a missing dF + d without observer ~ 0.2 h^2 / 2 per replanning.
+    # ("nominal": the observer starts from D^(0) = (0, 0.1), not from dF + d). A plan made on the reference one
+    # interval late gives 0.043 (checked by hand). Not caught here: a nominal model without D^ (1.2e-4, checked
+    # by hand: dF + d ~ 0.1 costs only ~0.1 h^2 / 2 per replanning from the measured state).
     values = values_of()
     lower, upper = band(values, 100.0)
     x3 = reference_states(build_reference(values), np.array([3.0]), 2, 2)[0]
