@@ -136,7 +136,10 @@ def table() -> str:
             "(\"retried\"); if that fails too the previous plan, shifted, is applied (\"not used\"). "
             "`before_retry/printed_nominal_N40_r1.json` is the printed-band H = 2 s nominal case run before the retry "
             "existed (36 solves Invalid_Number_Detected, each replaced by the shifted previous plan): it diverged at "
-            "23.888 s; with the retry (1 solve retried) the same case stays bounded for 25 s.", ""]
+            "23.888 s; with the retry (1 solve retried) the same case stays bounded for 25 s. Also tried: printed band, "
+            "model true, H = 2 s, minimax objective over the horizon; stopped by hand at t ~ 8 s (2-10 s per solve), "
+            "progress in `printed_true_N40_r1_minimax.partial.txt`. Model `held` (diagnostic): F, G and the exact "
+            "dF + d at (x(t_k), t_k), held over the horizon.", ""]
     for band in BANDS:
         bb = b[band]
         rows += [f"## {band} band: {scaled_band_str(band)}", "",
