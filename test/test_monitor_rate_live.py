@@ -61,31 +61,45 @@ def test_monitors_at_monitor_rate_then_every_sample_after_a_live_change(tmp_path
             procs.start(entry.name, node_cmd(entry.name, "--params-file", str(REALTIME), *overrides))
         assert wait_for(lambda: "starting the real-time run" in procs.log("plant_simulator"), 60), procs.log("plant_simulator")
 
-        thinned = _record(procs, "rec1", tmp_path / "thinned", 3.0)
+        thinned = _record(procs, "rec1", tmp_path / "thinned", 5.0)
         setp = subprocess.run(_tool("param", "set", "/dobc/adaptive_fuzzy_controller", "monitor_rate", "0.0"),
                               env=procs.env, capture_output=True, text=True, timeout=60)
         assert setp.returncode == 0, setp.stdout + setp.stderr
         time.sleep(0.5)  # applied at the next control step; a margin for the set's round trip
-        full = _record(procs, "rec2", tmp_path / "full", 2.0)
+        full = _record(procs, "rec2", tmp_path / "full", 4.0)
         assert procs.procs["plant_simulator"].poll() is None, procs.log("plant_simulator")
 
+    # each topic of a recorder is matched at its own moment (a participant that missed the recorder's first
+    # announcements finds it at the next one, up to ~2 s later: state started 1.6-2.1 s after tracking_error in 2
+    # of 6 runs here), and --duration counts from the recorder's start: every check is over the span in which the
+    # bag has all three topics
+    thinned = _common_span(thinned)
     state = np.array(thinned["state"])
-    assert len(state) > 200, len(state)  # 200 Hz over 3 s: a third at the least on a loaded 2-core machine
+    span = (state.max() - state.min()) / 1e9
+    assert span > 1.0 and len(state) > 200 * span / 3, (len(state), span)  # a third of 200 Hz at the least
     k0 = state // PERIOD_NS  # the sample index up to a constant offset (stamps are t0 + k T)
     for topic in ("tracking_error", "fuzzy_weights"):
         got = np.array(thinned[topic])
         k = got // PERIOD_NS
-        assert len(got) > 10, (topic, len(got))
-        assert set(got) <= set(state.tolist()), topic  # answers to published states only
+        assert len(got) > 5, (topic, len(got))
+        assert set(got.tolist()) <= set(state.tolist()), topic  # answers to published states only
         assert np.all((k - k0[0]) % 10 == (k[0] - k0[0]) % 10), (topic, np.unique((k - k0[0]) % 10))
-        assert np.all(np.diff(k) % 10 == 0), topic
         assert len(got) <= len(state) // 10 + 2, (topic, len(got), len(state))
     assert thinned["tracking_error"] == thinned["fuzzy_weights"]  # the same samples on both monitors
 
+    full = _common_span(full)
     state, error = np.array(full["state"]), np.array(full["tracking_error"])
-    assert len(state) > 100, len(state)
-    assert len(error) > 0.9 * len(state), (len(error), len(state))  # every sample again (minus the ends)
+    span = (state.max() - state.min()) / 1e9
+    assert span > 0.5 and len(state) > 200 * span / 3, (len(state), span)
+    assert len(error) >= 0.98 * len(state), (len(error), len(state))  # every sample again
     assert np.any(np.diff(error // PERIOD_NS) % 10 != 0)
+
+
+def _common_span(stamps: dict[str, list[int]]) -> dict[str, list[int]]:
+    """Each topic's stamps within the span where every topic of the bag has messages."""
+    lo = max(min(s) for s in stamps.values())
+    hi = min(max(s) for s in stamps.values())
+    return {t: [x for x in s if lo <= x <= hi] for t, s in stamps.items()}
 
 
 def test_lockstep_refuses_monitor_rate_with_the_reason(tmp_path):
