@@ -61,6 +61,7 @@ from _common import CONFIG, ForeignParticipant, config_with, header, percentiles
 from dobc_ros.core.build import build_reference
 from dobc_ros.core.config import load_params_file, validate
 from dobc_ros.core.simulate import simulate
+from dobc_ros.procs import end_process
 
 LAUNCH = str(Path(sys.executable).parent / "dobc-launch")
 #: reader history of the observer's subscriptions: every sample of a run fits
@@ -200,12 +201,7 @@ def run_once(obs: Observer, config: Path, duration: float, domain_id: int, compo
                 os.killpg(proc.pid, signal.SIGKILL)
                 proc.wait()
         if recorder is not None:
-            recorder.send_signal(signal.SIGINT)
-            try:
-                recorder.wait(20)
-            except subprocess.TimeoutExpired:
-                recorder.kill()
-                recorder.wait()
+            end_process(recorder, grace=20.0)
     set_fifo(0)
     out = proc.stdout.read().decode(errors="replace") if proc.stdout else ""
     return dict(code=proc.returncode, load=[load0, os.getloadavg()[0]], cpu_s=cpu, tail=out[-400:])

@@ -27,7 +27,6 @@ from __future__ import annotations
 import argparse
 import json
 import re
-import signal
 import statistics
 import subprocess
 import sys
@@ -42,6 +41,7 @@ from rt_external import Observer, figures, run_once
 
 from dobc_ros.core.config import load_params_file, validate
 from dobc_ros.core.simulate import simulate
+from dobc_ros.procs import end_process
 
 MSG_TOOLS = str(Path(sys.executable).parent / "msg-tools")
 TRIP = re.compile(r"status: (no |.*stale|.*missing)")
@@ -99,13 +99,7 @@ class Joiners:
                 self.running.remove((due, p))
 
     def _end(self, p: subprocess.Popen[bytes]) -> None:
-        if p.poll() is None:
-            p.send_signal(signal.SIGINT)
-            try:
-                p.wait(10)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+        end_process(p, grace=10.0)
         self.exit_codes.append(p.returncode)
 
     def close(self) -> None:

@@ -55,22 +55,33 @@ def test_lockstep_matches_sampled_simulation(tmp_path):
     assert_allclose(data, sim.data, rtol=0, atol=1e-9)
 
 
-def test_composed_process_lockstep_matches_sampled_simulation(tmp_path):
-    """The four nodes in one process (``composed``, ``dobc-launch --composed``): the same run, and exit 0 at stop_time."""
+def run_composed_lockstep(tmp_path: Path, config: Path, stop_time: float, during=None) -> tuple[list[str], np.ndarray, Processes]:
+    """The composed process in lockstep plus the collector (``during(procs, collector)`` once the loop runs);
+    returns the collected CSV; asserts exit 0 at stop_time."""
     import yaml
 
     out = tmp_path / "lockstep.csv"
     plant = tmp_path / "plant.yaml"
-    plant.write_text(yaml.safe_dump({"/dobc/plant_simulator": {"ros__parameters": {"stop_time": 1.0, "start_after_subscribers": 4}}}))
+    plant.write_text(yaml.safe_dump({"/dobc/plant_simulator": {"ros__parameters": {"stop_time": stop_time,
+                                                                                   "start_after_subscribers": 4}}}))
     with Processes(logdir=tmp_path) as procs:
         col = procs.start("collector", [sys.executable, str(ROOT / "test" / "collector.py"), str(out), "120"])
         comp = procs.start("composed", [sys.executable, "-m", "dobc_ros.nodes.composed", "--ros-args", "-r", "__ns:=/dobc",
-                                        "--params-file", str(PAPER), "--params-file", str(plant)])
+                                        "--params-file", str(config), "--params-file", str(plant)])
+        if during is not None:
+            assert wait_for(lambda: "peers matched" in procs.log("composed"), 60), procs.log("composed")
+            during(procs, col)
         assert comp.wait(150) == 0, procs.log("composed")
         col.wait(30)
+    cols, data = read_csv(out)
+    return cols, data, procs
+
+
+def test_composed_process_lockstep_matches_sampled_simulation(tmp_path):
+    """The four nodes in one process (``composed``, ``dobc-launch --composed``): the same run, and exit 0 at stop_time."""
+    cols, data, procs = run_composed_lockstep(tmp_path, PAPER, 1.0)
     log = procs.log("composed")
     assert "[dobc.plant_simulator]: peers matched" in log and "[dobc.disturbance_observer]: estimate initialised" in log, log
-    cols, data = read_csv(out)
     values, _ = validate(load_params_file(PAPER))
     sim = simulate(values, "sampled", 1.0)
     assert cols == sim.columns
@@ -276,24 +287,14 @@ def test_lockstep_recorder_paused_loses_no_sample(tmp_path):
     lost the samples of the pause: the composed loop runs ~1000-1700 steps/s)."""
     import signal
 
-    import yaml
+    def pause(procs, collector):
+        time.sleep(0.2)
+        collector.send_signal(signal.SIGSTOP)
+        time.sleep(0.3)
+        collector.send_signal(signal.SIGCONT)
 
     config = ROOT / "config" / "paper_sec5_working.yaml"
-    out = tmp_path / "lockstep.csv"
-    plant = tmp_path / "plant.yaml"
-    plant.write_text(yaml.safe_dump({"/dobc/plant_simulator": {"ros__parameters": {"stop_time": 3.0, "start_after_subscribers": 4}}}))
-    with Processes(logdir=tmp_path) as procs:
-        col = procs.start("collector", [sys.executable, str(ROOT / "test" / "collector.py"), str(out), "120"])
-        comp = procs.start("composed", [sys.executable, "-m", "dobc_ros.nodes.composed", "--ros-args", "-r", "__ns:=/dobc",
-                                        "--params-file", str(config), "--params-file", str(plant)])
-        assert wait_for(lambda: "peers matched" in procs.log("composed"), 60), procs.log("composed")
-        time.sleep(0.2)
-        col.send_signal(signal.SIGSTOP)
-        time.sleep(0.3)
-        col.send_signal(signal.SIGCONT)
-        assert comp.wait(150) == 0, procs.log("composed")
-        col.wait(30)
-    cols, data = read_csv(out)
+    cols, data, procs = run_composed_lockstep(tmp_path, config, 3.0, during=pause)
     values, _ = validate(load_params_file(config))
     sim = simulate(values, "sampled", 3.0)
     assert data.shape == sim.data.shape == (3001, 18), (data.shape, procs.log("collector"))
