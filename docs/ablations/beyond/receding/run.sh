@@ -19,3 +19,17 @@ $PY --band printed --model true --horizon 100      # H = 5 s
 $PY --band working --model nominal --horizon 40              # H = 2 s
 $PY --band working --model nominal --horizon 20 --replan 2   # replanning every 0.1 s
 python run.py --table   # -> metrics.md
+# the narrowest band with max |e| <= 0.05 after 5 s (issue 16 §3 goal 3; docs/BEYOND_THE_PAPER.md §6.3):
+# --band-scale S1 S2 scales u1's and u2's ends of the printed band; outputs in band/, logs band/<case>.log
+# (run two at a time by hand on 2 cores; N20 = H 1 s, N40 = H 2 s)
+for s in "6 6 20" "5 5 20" "5.5 5.5 20" "5 5 40" \
+         "5 2.5 20" "6 2.5 20" "7.5 2.5 20" "5.5 2.5 20" "5 2.5 40" \
+         "15 1.5 20" "15 1.4 20" "15 1.25 20" "15 1.25 40"; do
+  set -- $s
+  $PY --band-scale "$1" "$2" --horizon "$3" > "band/u1x$1_u2x$2_nominal_N$3_r1.log" 2>&1
+done
+python run.py --table-band   # -> band/metrics.md
+# the bound with u2 x2.5 at u1 x4 and x4.5 (h = 0.05 s, 3 starts), to narrow its bracket (x3, x5] of §4.3:
+# for s in 4 4.5; do (cd ../../../.. && dobc-bound --config config/paper_sec5.yaml --objective minimax --duration 25 \
+#   --transient 5 --band-scale $s 2.5 --starts 3 --no-halving --window 0 \
+#   --json docs/ablations/beyond/receding/band/bound_u1x${s}_u2x2.5_starts3.json); done
