@@ -22,9 +22,9 @@ python run.py --table   # -> metrics.md
 # the narrowest band with max |e| <= 0.05 after 5 s (issue 16 §3 goal 3; docs/BEYOND_THE_PAPER.md §6.3):
 # --band-scale S1 S2 scales u1's and u2's ends of the printed band; outputs in band/, logs band/<case>.log
 # (run two at a time by hand on 2 cores; N20 = H 1 s, N40 = H 2 s)
-for s in "6 6 20" "5 5 20" "5.5 5.5 20" "5 5 40" \
-         "5 2.5 20" "6 2.5 20" "7.5 2.5 20" "5.5 2.5 20" "5 2.5 40" \
-         "15 1.5 20" "15 1.4 20" "15 1.25 20" "15 1.25 40"; do
+for s in "5 5 20" "5.5 5.5 20" "6 6 20" "5 5 40" "5.5 5.5 40" "6 6 40" "7 7 40" "8 8 40" \
+         "5 2.5 20" "5.5 2.5 20" "6 2.5 20" "6.5 2.5 20" "7.5 2.5 20" "5 2.5 40" "5.5 2.5 40" "6 2.5 40" "6.5 2.5 40" \
+         "15 1.25 20" "15 1.4 20" "15 1.5 20" "15 1.6 20" "15 1.75 20" "15 1.25 40" "15 1.4 40" "15 1.5 40"; do
   set -- $s
   $PY --band-scale "$1" "$2" --horizon "$3" > "band/u1x$1_u2x$2_nominal_N$3_r1.log" 2>&1
 done
