@@ -36,7 +36,7 @@ from std_msgs.msg import Float64MultiArray
 from dobc_ros.core.build import build_controller, controller_gains
 from dobc_ros.core.config import CONTROLLER, monitor_every, n_rules
 from dobc_ros.core.errors import SingularGainError
-from dobc_ros.core.labels import fuzzy_term_labels, reference_labels, state_labels, tracking_error_labels, vector_labels, weight_labels
+from dobc_ros.core.labels import fuzzy_term_labels, reference_labels, tracking_error_labels, vector_labels, weight_labels
 from dobc_ros.exit_codes import ExitCode
 from dobc_ros.nodes.common import DobcNode, run_nodes
 from dobc_ros.robot_interface import StaleStop, saturate_command, to_command
@@ -68,7 +68,7 @@ class AdaptiveFuzzyControllerNode(DobcNode, ManagedNode):
         self.ctrl = build_controller(self.values)
         self.monitor_every = monitor_every(self.values)
         n, m = self.n, self.m
-        self.labels = {TOPIC_STATE: state_labels(n, m), TOPIC_REFERENCE: reference_labels(n, m),
+        self.labels = {TOPIC_STATE: self.state_labels, TOPIC_REFERENCE: reference_labels(n, m),
                        TOPIC_DISTURBANCE: vector_labels("dhat", m), TOPIC_VIRTUAL: vector_labels("ur", m),
                        TOPIC_COMMAND: vector_labels("v", m), TOPIC_ERROR: tracking_error_labels(m),
                        TOPIC_WEIGHTS: weight_labels(n_rules(self.values), m), TOPIC_APPLIED: vector_labels("u", m),

@@ -53,6 +53,7 @@ class DobcNode(Node):
         self.diag_timer = self.create_timer(1.0, self.publish_diagnostics, clock=self.steady)
         self.timing = LoopTiming(self.T, self.params.stale_limit)
         self._codecs: dict[tuple[str, ...], JointStateCodec] = {}
+        self.state_labels = state_labels(self.n, self.m)  # of every state message (receive_state)
         self.build()
 
     def build(self) -> None:
@@ -125,7 +126,7 @@ class DobcNode(Node):
         """The state sample x (2 m,) of a message on :meth:`subscribe_state`'s topic, None if refused (counted
         under ``state``, with the cause: a robot's message is matched by joint name, docs/ROBOTS.md)."""
         if not self.robot:
-            return self.receive(TOPIC_STATE, msg, state_labels(self.n, self.m))
+            return self.receive(TOPIC_STATE, msg, self.state_labels)
         if isinstance(self, ManagedNode) and self.ignores(TOPIC_STATE):
             return None  # a managed node that is not active: counted on /diagnostics
         try:

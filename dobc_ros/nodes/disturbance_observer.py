@@ -25,7 +25,7 @@ from sensor_msgs.msg import JointState
 
 from dobc_ros.core.build import build_observer, observer_gain
 from dobc_ros.core.config import OBSERVER
-from dobc_ros.core.labels import fuzzy_term_labels, state_labels, vector_labels
+from dobc_ros.core.labels import fuzzy_term_labels, vector_labels
 from dobc_ros.nodes.common import DobcNode, run_nodes
 from dobc_ros.ros.lifecycle import ManagedNode
 from dobc_ros.ros.parameters import show
@@ -44,7 +44,7 @@ class DisturbanceObserverNode(DobcNode, ManagedNode):
         self.obs = build_observer(self.values)
         self.drive_topic, prefix = {"virtual_control": (TOPIC_VIRTUAL, "ur"), "plant_input": (TOPIC_COMMAND, "v"),
                                     "applied_input": (TOPIC_APPLIED, "u")}[self.obs.drive]
-        self.labels = {TOPIC_STATE: state_labels(self.n, self.m), self.drive_topic: vector_labels(prefix, self.m),
+        self.labels = {TOPIC_STATE: self.state_labels, self.drive_topic: vector_labels(prefix, self.m),
                        TOPIC_FUZZY_TERM: fuzzy_term_labels(self.m)}
         #: the drive's inputs: the drive, and the controller's W^T phi with observer_fuzzy_drive (joined alike)
         self.drive_inputs = (self.drive_topic, TOPIC_FUZZY_TERM) if self.obs.fuzzy_drive else (self.drive_topic,)

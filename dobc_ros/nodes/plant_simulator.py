@@ -37,7 +37,7 @@ from std_msgs.msg import Float64MultiArray
 from dobc_ros.core.build import build_plant
 from dobc_ros.core.config import PLANT, cross_check
 from dobc_ros.core.errors import DivergenceError
-from dobc_ros.core.labels import state_labels, vector_labels
+from dobc_ros.core.labels import vector_labels
 from dobc_ros.core.step import build_plant_stepper
 from dobc_ros.exit_codes import ExitCode
 from dobc_ros.messages import MessageError, ns_to_stamp
@@ -68,7 +68,7 @@ class PlantSimulator(DobcNode):
         self.x = np.asarray(v["initial_state"], dtype=float)
         self.k = 0
         self.stop_k = int(round(v["stop_time"] / self.T)) if v["stop_time"] > 0 else None
-        self.labels = dict(x=state_labels(self.n, self.m), v=vector_labels("v", self.m), u=vector_labels("u", self.m))
+        self.labels = dict(x=self.state_labels, v=vector_labels("v", self.m), u=vector_labels("u", self.m))
         self.order, self.hold = CommandOrder(), CommandHold(np.zeros(self.m))
         if self.robot:
             self.joints = [str(j) for j in v["joints"]]

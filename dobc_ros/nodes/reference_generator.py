@@ -17,7 +17,7 @@ from sensor_msgs.msg import JointState
 from dobc_ros.core.build import build_reference
 from dobc_ros.core.config import REFERENCE, cross_check
 from dobc_ros.core.errors import ConfigError
-from dobc_ros.core.labels import reference_labels, state_labels
+from dobc_ros.core.labels import reference_labels
 from dobc_ros.nodes.common import DobcNode, run_nodes
 from dobc_ros.ros.topics import TOPIC_REFERENCE, TOPIC_STATE
 from dobc_ros.sync import Joined, Outcome, RealtimeJoin
@@ -30,7 +30,6 @@ class ReferenceGenerator(DobcNode):
         super().__init__(REFERENCE)
         self.ref = build_reference(self.values)
         self.labels = reference_labels(self.n, self.m)
-        self.state_labels = state_labels(self.n, self.m)
         self.pub = self.create_publisher(JointState, TOPIC_REFERENCE, self.writer_qos)
         self.state_sub = self.subscribe_state(self.on_state)
         self.sync = self.join_strategy(TOPIC_STATE, [], timed=False)
