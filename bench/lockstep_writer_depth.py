@@ -25,6 +25,8 @@ from pathlib import Path
 import yaml
 from _common import ROOT, header, ros_env
 
+from dobc_ros.procs import end_process
+
 
 def run(tree: str, duration: float, domain_id: int) -> tuple[float, float, float]:
     """(wall s, max RSS MB, CPU s) of one composed lockstep run with the collector recording."""
@@ -37,13 +39,20 @@ def run(tree: str, duration: float, domain_id: int) -> tuple[float, float, float
             env["PYTHONPATH"] = tree
         col = subprocess.Popen([sys.executable, str(ROOT / "test" / "collector.py"), str(Path(tmp) / "o.csv"), "120"],
                                env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        start = time.monotonic()
-        comp = subprocess.Popen([sys.executable, "-m", "dobc_ros.nodes.composed", "--ros-args", "-r", "__ns:=/dobc",
-                                 "--params-file", str(ROOT / "config" / "paper_sec5_working.yaml"), "--params-file",
-                                 str(plant)], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        _, _, usage = os.wait4(comp.pid, 0)
-        wall = time.monotonic() - start
-        col.wait(60)
+        try:
+            start = time.monotonic()
+            comp = subprocess.Popen([sys.executable, "-m", "dobc_ros.nodes.composed", "--ros-args", "-r", "__ns:=/dobc",
+                                     "--params-file", str(ROOT / "config" / "paper_sec5_working.yaml"), "--params-file",
+                                     str(plant)], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            _, _, usage = os.wait4(comp.pid, 0)
+            wall = time.monotonic() - start
+        finally:
+            # the collector ends 1.5 s after its last sample; one that got none (a run shorter than its matching)
+            # waits for its 120 s timeout: ended here, by its PID, instead (its CSV is not used)
+            try:
+                col.wait(10)
+            except subprocess.TimeoutExpired:
+                end_process(col)
     return wall, usage.ru_maxrss / 1024, usage.ru_utime + usage.ru_stime
 
 
