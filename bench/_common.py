@@ -17,14 +17,15 @@ import re
 import statistics
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 from dobc_ros.procs import Procs as _Procs
 from dobc_ros.procs import wait_for
 
-__all__ = ["CONFIG", "NODES", "ROOT", "Procs", "config_with", "header", "log_time", "machine", "node_cmd",
+__all__ = ["CONFIG", "HALT_POLL", "NODES", "ROOT", "Procs", "config_with", "guest_halt_poll", "header", "log_time", "machine", "node_cmd",
            "percentiles", "ros_env", "stats", "timed", "wait_for"]
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -100,6 +101,28 @@ def percentiles(values: Sequence[float]) -> dict[str, float]:
     if a.size == 0:
         return {"p50": float("nan"), "p99": float("nan"), "max": float("nan")}
     return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
+
+
+#: the guest's halt-polling limit [ns] of Linux's cpuidle-haltpoll driver (a KVM guest; absent elsewhere)
+HALT_POLL = Path("/sys/module/haltpoll/parameters/guest_halt_poll_ns")
+
+
+@contextmanager
+def guest_halt_poll(ns: int | None) -> Iterator[None]:
+    """Set the guest's halt-polling limit to ``ns`` for the block and restore it after (``None``: leave it).
+
+    On a virtual machine an idle vCPU halts, and its next timer wake-up waits for the hypervisor to run it again;
+    polling up to ``ns`` before halting keeps a vCPU that wakes every period on its CPU (docs/PERFORMANCE.md,
+    "A virtual machine's floor"). Needs root and the cpuidle-haltpoll driver; raises ``OSError`` otherwise."""
+    if ns is None:
+        yield
+        return
+    before = HALT_POLL.read_text().strip()
+    HALT_POLL.write_text(str(int(ns)))
+    try:
+        yield
+    finally:
+        HALT_POLL.write_text(before)
 
 
 def ros_env(domain_id: int, executor: str | None = None) -> dict[str, str]:

@@ -30,7 +30,9 @@ reader history deep enough for the whole run, so the observer costs the loop as 
 ``--variant LABEL:KEY=VAL,...`` runs the same set with another environment (``tree=PATH`` puts another source
 tree first on PYTHONPATH, e.g. a ``git archive`` of an earlier commit; ``chrt=PRIO`` starts dobc-launch under
 ``chrt -f PRIO``, SCHED_FIFO, inherited by every node process and thread; ``taskset=CPUS`` under ``taskset -c``;
-``param.NAME=YAML`` sets a parameter in the config copy; ``record=1`` records a bag, as ``--record``, for that variant;
+``haltpoll=NS`` sets the guest's halt-polling limit (cpuidle-haltpoll, a KVM guest, root) for the run and
+restores it after; ``param.NAME=YAML`` sets a parameter in the config copy; ``record=1`` records a bag, as
+``--record``, for that variant;
 any other KEY=VAL is an environment variable): variants are interleaved per repeat.
 
 Usage::
@@ -56,7 +58,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from _common import CONFIG, ForeignParticipant, config_with, header, percentiles, ros_env
+from _common import CONFIG, ForeignParticipant, config_with, guest_halt_poll, header, percentiles, ros_env
 
 from dobc_ros.core.build import build_reference
 from dobc_ros.core.config import load_params_file, validate
@@ -163,7 +165,7 @@ def run_once(obs: Observer, config: Path, duration: float, domain_id: int, compo
     obs.reset()
     env = ros_env(domain_id)
     tree = env_extra.get("tree")
-    env.update({k: v for k, v in env_extra.items() if k not in ("tree", "chrt", "taskset", "record") and not k.startswith("param.")})
+    env.update({k: v for k, v in env_extra.items() if k not in ("tree", "chrt", "taskset", "record", "haltpoll") and not k.startswith("param.")})
     if tree:
         env["PYTHONPATH"] = tree + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     cmd = [LAUNCH, "--mode", "realtime", "--config", str(config), "--duration", str(duration), "--quiet",
@@ -172,7 +174,14 @@ def run_once(obs: Observer, config: Path, duration: float, domain_id: int, compo
         cmd = ["taskset", "-c", env_extra["taskset"], *cmd]
     if "chrt" in env_extra:  # SCHED_FIFO at this priority, inherited by every process and thread of the run
         cmd = ["chrt", "-f", env_extra["chrt"], *cmd]
-    set_fifo(int(env_extra.get("chrt", "0")))
+    with guest_halt_poll(int(env_extra["haltpoll"]) if "haltpoll" in env_extra else None):
+        return _launch_and_watch(obs, cmd, env, duration, int(env_extra.get("chrt", "0")), during, record)
+
+
+def _launch_and_watch(obs: Observer, cmd: list[str], env: dict[str, str], duration: float, fifo: int,
+                      during: Callable[[float], None] | None, record: Path | None) -> dict[str, Any]:
+    """Start ``cmd`` (and the recorder), spin ``obs`` until it ends, reap it for its CPU time (see run_once)."""
+    set_fifo(fifo)
     load0 = os.getloadavg()[0]
     recorder = None if record is None else subprocess.Popen(
         [sys.executable, "-m", "msg_tools.cli", "bag", "record", "-a", "-o", str(record)], env=env,

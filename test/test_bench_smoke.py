@@ -127,3 +127,10 @@ def test_rt_external_variant_with_parameter_and_recorder_smoke(tmp_path):
 def test_lockstep_writer_depth_smoke():
     out = _run("lockstep_writer_depth.py", "--before", str(ROOT), "--duration", "0.3", "--repeats", "1", "--domain-id", DOMAIN)
     assert "before: median wall" in out and "after: median wall" in out, out
+
+
+@pytest.mark.parametrize("mode", [[], ["--spin"]], ids=["sleep", "spin"])
+def test_host_wakeup_smoke(tmp_path, mode):
+    out = _run("host_wakeup.py", "--seconds", "0.05", "--repeats", "1", *mode, "--json", str(tmp_path / "w.json"))
+    run = json.loads((tmp_path / "w.json").read_text())["runs"][0]
+    assert "median of 1: late > T" in out and 0 <= run["steal_pct"] <= 100 and run["max_ms"] >= run["p50_ms"] >= 0, out
