@@ -46,7 +46,7 @@ def test_the_applied_input_stays_in_the_printed_band_and_reaches_its_ends():
     assert at_end.any(axis=0).all(), "both inputs should be driven to an end of the printed band"
 
 
-@pytest.mark.parametrize("model", ["true", "nominal"])
+@pytest.mark.parametrize("model", ["true", "nominal", "learned"])
 def test_from_the_reference_with_a_wide_band_it_tracks(model):
     # start on x_d(3 s), away from the singular points of G (x22 = 0 at 1.87 / 5.15 s, x11 = x12 = 0 at 2 pi k);
     # band x100. With inputs held for h = 50 ms the reachable accuracy is of the order of the acceleration change

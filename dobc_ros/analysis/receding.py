@@ -18,6 +18,12 @@ what a real controller knows:
   ``model="held"`` (a diagnostic, not realisable either) is ``nominal`` with the
   exact ``dF + d`` at ``(x(t_k), t_k)`` in place of ``Dhat(t_k)``: it separates the
   error of holding the disturbance constant over the horizon from the observer's;
+  ``model="learned"`` is realisable like ``nominal`` and adds a state-dependent
+  model of the lumped disturbance, ``Theta^T psi(x)`` with quadratic monomials
+  ``psi``, fitted on line by recursive least squares with forgetting to the
+  pairs ``(x(t), Dhat(t))`` (:mod:`dobc_ros.analysis.learned`); the plan uses
+  ``F + G u + Theta^T psi(x) + (Dhat(t_k) - Theta^T psi(x(t_k)))``: equal to
+  ``Dhat(t_k)`` at the measured state, changing with the predicted state;
 - the reference ``y_d`` over the horizon (preview: it is a known signal,
   published by the reference generator);
 - the band: **an assumption beyond the paper**, whose band is unknown to the
@@ -49,13 +55,14 @@ from ..core.integrate import rk4_step
 from ..core.metrics import compute_metrics
 from ..core.observer import DisturbanceObserver
 from ..core.plants import Plant
+from .learned import RecursiveLeastSquares, feature_count, polynomial_features
 from .optimal import OBJECTIVES, Problem, Solution, solve
 from .symbolic import checked_dynamics, require_casadi
 from .verify import initial_guesses, reference_states, saturated_fraction
 
 Array = NDArray[np.float64]
 
-MODELS = ("nominal", "true", "held")
+MODELS = ("nominal", "true", "held", "learned")
 
 
 @dataclass
@@ -74,10 +81,16 @@ class RecedingSettings:
         RK4 substeps per interval in the solver.
     objective : {"l2", "minimax"}
         Cost over the horizon (:mod:`dobc_ros.analysis.optimal`).
-    model : {"nominal", "true", "held"}
+    model : {"nominal", "true", "held", "learned"}
         What the controller knows (module docstring).
     step : float
         RK4 step [s] of the true plant, and the observer's period.
+    learn_memory : float
+        ``model="learned"``: memory [s] of the least-squares fit (forgetting ``1 - learn_every step / learn_memory``).
+    learn_every : int
+        ``model="learned"``: plant steps between two observations of the fit.
+    learn_degree : int
+        ``model="learned"``: highest degree of the monomials of ``psi`` (2: quadratic).
     max_iter, tol : IPOPT options per solve.
     """
 
@@ -90,6 +103,9 @@ class RecedingSettings:
     step: float = 1e-3
     max_iter: int = 500
     tol: float = 1e-8
+    learn_memory: float = 10.0
+    learn_every: int = 10
+    learn_degree: int = 2
 
     def check(self) -> None:
         """Raise :class:`ConfigError` on inconsistent settings."""
@@ -99,6 +115,8 @@ class RecedingSettings:
             raise ConfigError(f"model must be one of {', '.join(MODELS)}, got {self.model!r}")
         if not (self.interval > 0 and self.horizon >= 1 and 1 <= self.replan <= self.horizon and self.substeps >= 1):
             raise ConfigError("need interval > 0, horizon >= 1, 1 <= replan <= horizon, substeps >= 1")
+        if not (self.learn_memory > self.learn_every * self.step > 0 and self.learn_degree >= 1):
+            raise ConfigError("need learn_memory > learn_every * step > 0 and learn_degree >= 1")
         sub = self.interval / self.step
         if not (self.step > 0 and abs(sub - round(sub)) < 1e-9):
             raise ConfigError(f"step {self.step:g} s must divide the interval {self.interval:g} s")
@@ -119,7 +137,7 @@ class RecedingRun:
     u : ndarray, shape (K, m)
         Input applied on ``[t, t + step)`` (the last row repeats the one before).
     dhat : ndarray, shape (K, m)
-        Observer estimate (``model="nominal"``; zeros with ``model="true"``).
+        Observer estimate (``model="nominal"`` or ``"learned"``; zeros with ``model="true"``).
     plans : list of dict
         Per solve: ``t``, ``status`` (of the solve used: the retry's if there was one), ``success``,
         ``iterations``, ``seconds`` (both attempts), ``objective``, ``retried`` (the warm-started solve was not
@@ -174,12 +192,29 @@ def nominal_plant(values: Mapping[str, Any]) -> Plant:
     return build_plant({**values, "uncertainty_gain": 0.0, "disturbance_gain": 0.0})
 
 
-def model_function(f_known: Any, n: int, m: int, dhat: Array) -> Any:
-    """``f(x, u, t) = f_known(x, u, t) + [0; dhat]``: the known dynamics with a held disturbance estimate (casadi)."""
+def model_function(f_known: Any, n: int, m: int, dhat: Array, theta: Array | None = None, degree: int = 2) -> Any:
+    """``f(x, u, t) = f_known(x, u, t) + [0; dhat + theta^T psi(x)]`` (casadi): the known dynamics with a held
+    disturbance estimate, plus a state-dependent part when ``theta`` (features, m) is given
+    (:func:`dobc_ros.analysis.learned.polynomial_features` of ``degree``)."""
     ca = require_casadi()
     x, u, t = ca.SX.sym("x", n * m), ca.SX.sym("u", m), ca.SX.sym("t")
-    shift = ca.DM(np.concatenate([np.zeros((n - 1) * m), np.asarray(dhat, dtype=float)]))
+    lumped = ca.DM(np.asarray(dhat, dtype=float))
+    if theta is not None:
+        lumped = lumped + ca.mtimes(ca.DM(np.asarray(theta, dtype=float)).T, polynomial_features(x, degree))
+    shift = ca.vertcat(ca.DM.zeros((n - 1) * m), lumped)
     return ca.Function("model", [x, u, t], [f_known(x, u, t) + shift], ["x", "u", "t"], ["xdot"])
+
+
+def planning_model(st: RecedingSettings, f_known: Any, n: int, m: int, x: Array, dhat: Array,
+                   fit: RecursiveLeastSquares | None) -> Any:
+    """The model one plan is made with (module docstring): ``f_known`` itself (``true``), with ``dhat`` held
+    (``nominal``, ``held``), or with the learned ``Theta^T psi`` and the residual at ``x`` held (``learned``)."""
+    if st.model == "true":
+        return f_known
+    if fit is None:
+        return model_function(f_known, n, m, dhat)
+    residual = np.asarray(dhat, dtype=float) - fit.predict(polynomial_features(x, st.learn_degree))
+    return model_function(f_known, n, m, residual, fit.theta, st.learn_degree)
 
 
 #: IPOPT statuses whose input is used even though ``success`` is false (a usable, not converged, iterate)
@@ -208,7 +243,7 @@ def run_receding(values: Mapping[str, Any], lower: Array, upper: Array, duration
     ----------
     values : mapping
         Validated parameters: plant and its gains, ``initial_state``, the reference,
-        ``observer_gain`` and ``initial_disturbance_estimate`` (used with ``model="nominal"``),
+        ``observer_gain`` and ``initial_disturbance_estimate`` (used with ``model="nominal"`` and ``"learned"``),
         ``divergence_bound``.
     lower, upper : ndarray, shape (m,)
         Input band (known to the controller: an assumption beyond the paper).
@@ -236,7 +271,9 @@ def run_receding(values: Mapping[str, Any], lower: Array, upper: Array, duration
     known = plant if st.model == "true" else nominal_plant(values)
     f_known = checked_dynamics(known, x)
     observer: DisturbanceObserver | None = None
-    if st.model == "nominal":
+    fit = (RecursiveLeastSquares(feature_count(n * m, st.learn_degree), m, 1.0 - st.learn_every * st.step / st.learn_memory)
+           if st.model == "learned" else None)
+    if st.model in ("nominal", "learned"):
         observer = build_observer({**values, "observer_drive": "applied_input", "control_rate": 1.0 / st.step})
         observer.zhat = np.asarray(values["initial_disturbance_estimate"], dtype=float) - observer.K @ x[-m:]
     bound = float(values["divergence_bound"])
@@ -253,7 +290,7 @@ def run_receding(values: Mapping[str, Any], lower: Array, upper: Array, duration
             dhat = np.asarray(plant.true_lumped(x, t), dtype=float)
         else:
             dhat = observer.estimate(x) if observer is not None else np.zeros(m)
-        f = f_known if st.model == "true" else model_function(f_known, n, m, dhat)
+        f = planning_model(st, f_known, n, m, x, dhat, fit)
         p = Problem(f, n, m, reference, x.copy(), x.copy(), lower, upper, t, st.horizon, st.interval, st.substeps,
                     t, st.objective, bound)
         if prev is None:
@@ -288,6 +325,8 @@ def run_receding(values: Mapping[str, Any], lower: Array, upper: Array, duration
                 if observer is not None and np.all(np.isfinite(x_next)):
                     observer.update(x, x_next, u)
                     dhat = observer.estimate(x_next)
+                    if fit is not None and len(ts) % st.learn_every == 0:
+                        fit.update(polynomial_features(x_next, st.learn_degree), dhat)
                 x = x_next
                 t = t_start + len(ts) * st.step
                 if not (np.all(np.isfinite(x)) and np.max(np.abs(x)) <= bound):

@@ -44,7 +44,7 @@ CSV_EVERY = 20
 
 def case_name(a: argparse.Namespace) -> str:
     """File stem of a case, e.g. ``printed_nominal_N20_r1``."""
-    obj = "" if a.objective == "l2" else f"_{a.objective}"
+    obj = ("" if a.objective == "l2" else f"_{a.objective}") + (f"_deg{a.learn_degree}" if getattr(a, "learn_degree", 2) != 2 else "")
     if getattr(a, "band_scale", None):
         return f"u1x{a.band_scale[0]:g}_u2x{a.band_scale[1]:g}_{a.model}_N{a.horizon}_r{a.replan}{obj}"
     return f"{a.band}_{a.model}_N{a.horizon}_r{a.replan}{obj}"
@@ -63,7 +63,8 @@ def write_outputs(run: RecedingRun, lower: np.ndarray, upper: np.ndarray, a: arg
     met = run.metrics(lower, upper, TRANSIENT) if end > TRANSIENT else None
     secs = np.array([p["seconds"] for p in run.plans])
     data = {"band": "scaled" if getattr(a, "band_scale", None) else a.band, "band_scale": getattr(a, "band_scale", None),
-            "lower": lower.tolist(), "upper": upper.tolist(), "model": a.model, "objective": a.objective,
+            "lower": lower.tolist(), "upper": upper.tolist(), "model": a.model, "learn_degree": getattr(a, "learn_degree", 2) if a.model == "learned" else None,
+            "objective": a.objective,
             "interval": a.interval, "horizon_intervals": a.horizon, "horizon_s": a.horizon * a.interval,
             "replan_intervals": a.replan, "replan_s": a.replan * a.interval, "duration": a.duration,
             "completed_until": end, "diverged_at": run.diverged_at,
@@ -150,7 +151,9 @@ def table() -> str:
             "23.888 s; with the retry (1 solve retried) the same case stays bounded for 25 s. Also tried: printed band, "
             "model true, H = 2 s, minimax objective over the horizon; stopped by hand at t ~ 8 s (2-10 s per solve), "
             "progress in `printed_true_N40_r1_minimax.partial.txt`. Model `held` (diagnostic): F, G and the exact "
-            "dF + d at (x(t_k), t_k), held over the horizon.", ""]
+            "dF + d at (x(t_k), t_k), held over the horizon. Model `learned` (realisable, as `nominal`): F, G, the "
+            "observer's Dhat and a state-dependent model of dF + d (quadratic monomials of x, recursive least squares "
+            "with a 10 s memory on the pairs (x, Dhat)), equal to Dhat at the measured state.", ""]
     for band in BANDS:
         bb = b[band]
         rows += [f"## {band} band: {scaled_band_str(band)}", "",
@@ -180,7 +183,8 @@ def table() -> str:
                 eff_r += f" (‖e‖: {np.linalg.norm(d['rms_error_after']) / np.linalg.norm(bb['rms']):.3g})"
             sat = fmt(100 * np.asarray(d["at_limit_fraction"])) + " %"
             status = ", ".join(f"{k} {v}" for k, v in d["status_counts"].items()) + f"; {retries(d)} retried, {d['fallbacks']} not used"
-            rows.append(f"| {d['model']} | {d['horizon_s']:g} | {d['replan_s']:g} | {d['objective']} | {done} | {mx} | "
+            model = d["model"] + (f" (degree {d['learn_degree']})" if d.get("learn_degree") not in (None, 2) else "")
+            rows.append(f"| {model} | {d['horizon_s']:g} | {d['replan_s']:g} | {d['objective']} | {done} | {mx} | "
                         f"{eff_m} | {rms} | {eff_r} | {sat} | {d['solves']}: {status} | "
                         f"{d['solve_seconds_mean']:.3f} / {d['solve_seconds_max']:.2f} | {d['wall_seconds']:g} |")
         rows.append("")
@@ -254,6 +258,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--replan", type=int, default=1, help="intervals applied per plan")
     ap.add_argument("--interval", type=float, default=0.05, help="h [s]")
     ap.add_argument("--duration", type=float, default=25.0)
+    ap.add_argument("--learn-degree", type=int, default=2, help="model learned: highest degree of the monomials (2: quadratic)")
     ap.add_argument("--band-scale", type=float, nargs=2, metavar=("S1", "S2"), default=None,
                     help="scale u1's and u2's ends of the printed band (as dobc-bound --band-scale); "
                          "overrides --band, writes to band/")
@@ -269,7 +274,7 @@ def main(argv: list[str] | None = None) -> int:
     values = validate(load_params_file(ROOT / "config" / "paper_sec5.yaml"))[0]
     lower, upper = scaled_band(values, a.band_scale if a.band_scale else BANDS[a.band])
     st = RecedingSettings(interval=a.interval, horizon=a.horizon, replan=a.replan, objective=a.objective,
-                          model=a.model)
+                          model=a.model, learn_degree=a.learn_degree)
     run = run_receding(values, lower, upper, a.duration, st, progress=lambda s: print(s, flush=True))
     out = BAND_DIR if a.band_scale else HERE
     out.mkdir(exist_ok=True)

@@ -14,6 +14,9 @@ $PY --band printed --model true --horizon 80       # H = 4 s
 $PY --band printed --model nominal --horizon 80    # H = 4 s
 $PY --band printed --model held --horizon 80       # diagnostic: exact dF + d at x(t_k), held over H = 4 s
 $PY --band printed --model true --horizon 100      # H = 5 s
+# realisable, with a state-dependent model of dF + d learned on line (quadratic monomials, RLS, memory 10 s;
+# docs/BEYOND_THE_PAPER.md §6.4): H = 2, 3, 4, 5 s
+for N in 40 60 80 100; do $PY --band printed --model learned --horizon $N > printed_learned_N${N}_r1.log 2>&1; done
 # tried and stopped by hand at t ~ 8 s (2-10 s per solve): printed_true_N40_r1_minimax.partial.txt
 # $PY --band printed --model true --horizon 40 --objective minimax
 $PY --band working --model nominal --horizon 40              # H = 2 s

@@ -1,0 +1,120 @@
+"""A state-dependent model of the lumped disturbance, learned on line from the observer's estimates.
+
+The receding-horizon controller (:mod:`dobc_ros.analysis.receding`) with
+``model="nominal"`` holds the observer's ``Dhat(t_k)`` constant over its
+horizon; on the printed band that fails for horizons over 2 s, even with the
+exact ``dF + d`` held (docs/BEYOND_THE_PAPER.md section 6.2): the lumped
+disturbance changes with the state along the predicted path. This module is
+what the paper's fuzzy system is meant to provide, in the simplest form a
+control engineer would try first: a linear-in-parameters model
+
+    D(x) ~ Theta^T psi(x),   psi(x) = [1, x_i, x_i x_j (i <= j)]   (quadratic monomials of the full state;
+                                                                 or every monomial up to another degree)
+
+fitted by recursive least squares with exponential forgetting to the pairs
+``(x(t), Dhat(t))`` the controller already has (measured state, observer
+estimate): nothing about the form of eq. (52)'s ``dF`` and ``d`` is used
+beyond their being smooth in ``x``. The basis is generic, not chosen from the
+plant's formulas (those are sines of products of two states, whose first Taylor
+term is a product: the quadratic basis holds such terms, as it holds any
+smooth function's second-order expansion). Forgetting follows the slow change
+of ``d`` with ``t`` (the ``sqrt(t)`` of eq. (52)).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+def monomials(size: int, degree: int) -> list[tuple[int, ...]]:
+    """The index tuples of the monomials of degree 1 to ``degree`` in ``size`` variables (``(i, j)``, ``i <= j``,
+    for a product ``x_i x_j``), in :func:`polynomial_features` order."""
+    return [c for d in range(1, degree + 1) for c in itertools.combinations_with_replacement(range(size), d)]
+
+
+def polynomial_features(x: Any, degree: int = 2) -> Any:
+    """``psi(x)``: the constant and every monomial of ``x`` up to ``degree`` (:func:`monomials` order).
+
+    Works on a numpy vector (returns an ndarray) and on a CasADi SX/MX column (returns a column of the same
+    type), so the solver's model and the on-line fit use one definition."""
+    if isinstance(x, np.ndarray):
+        v = np.asarray(x, dtype=float).ravel()
+        return np.concatenate([[1.0], [float(np.prod(v[list(c)])) for c in monomials(v.size, degree)]])
+    import casadi as ca
+
+    terms = [ca.DM(1.0)]
+    for c in monomials(int(x.shape[0]), degree):
+        term = x[c[0]]
+        for i in c[1:]:
+            term = term * x[i]
+        terms.append(term)
+    return ca.vertcat(*terms)
+
+
+def quadratic_features(x: Any) -> Any:
+    """``psi(x) = [1, x_i, x_i x_j (i <= j)]``: :func:`polynomial_features` of degree 2."""
+    return polynomial_features(x, 2)
+
+
+def feature_count(size: int, degree: int = 2) -> int:
+    """Length of :func:`polynomial_features` for a state of ``size`` entries: ``C(size + degree, degree)``."""
+    return math.comb(size + degree, degree)
+
+
+class RecursiveLeastSquares:
+    """Exponentially weighted recursive least squares for ``y ~ Theta^T psi`` with vector outputs.
+
+    Minimises ``sum_k lam^(K-k) ||y_k - Theta^T psi_k||^2 + lam^K / p0 ||Theta||_F^2`` (one covariance for
+    every output, as every output has the same regressor).
+
+    Parameters
+    ----------
+    features : int
+        Length of ``psi``.
+    outputs : int
+        Length of ``y``.
+    forgetting : float
+        ``lam`` in (0, 1]; the memory is about ``1 / (1 - lam)`` updates.
+    p0 : float
+        Initial covariance ``P = p0 I`` (a ridge of ``1 / p0`` on ``Theta``).
+    max_eigenvalue : float, optional
+        Forgetting without excitation winds the covariance up (``lam^-k`` in the directions no regressor
+        visits); its eigenvalues are clipped to this (default ``p0``: never above the initial covariance). Only
+        the unexcited directions are touched; scaling the whole ``P`` down instead would also stop the
+        learning in the excited ones.
+    """
+
+    def __init__(self, features: int, outputs: int, forgetting: float, p0: float = 100.0,
+                 max_eigenvalue: float | None = None):
+        if not 0.0 < forgetting <= 1.0:
+            raise ValueError(f"forgetting must be in (0, 1], got {forgetting}")
+        self.theta = np.zeros((features, outputs))
+        self.P = p0 * np.eye(features)
+        self.forgetting = float(forgetting)
+        self.max_eigenvalue = float(p0 if max_eigenvalue is None else max_eigenvalue)
+        self.updates = 0
+
+    def update(self, psi: Array, y: Array) -> None:
+        """One observation ``y`` (outputs,) at regressor ``psi`` (features,)."""
+        psi = np.asarray(psi, dtype=float)
+        Ppsi = self.P @ psi
+        gain = Ppsi / (self.forgetting + psi @ Ppsi)
+        self.theta += np.outer(gain, np.asarray(y, dtype=float) - psi @ self.theta)
+        self.P = (self.P - np.outer(gain, Ppsi)) / self.forgetting
+        self.P = 0.5 * (self.P + self.P.T)
+        if self.forgetting < 1.0:
+            w, V = np.linalg.eigh(self.P)
+            if w[-1] > self.max_eigenvalue:
+                self.P = (V * np.minimum(w, self.max_eigenvalue)) @ V.T
+        self.updates += 1
+
+    def predict(self, psi: Array) -> Array:
+        """``Theta^T psi``, shape (outputs,)."""
+        return np.asarray(psi, dtype=float) @ self.theta

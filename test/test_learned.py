@@ -1,0 +1,93 @@
+"""The learned lumped-disturbance model of the receding-horizon controller (dobc_ros.analysis.learned).
+
+Pure numpy (and casadi for the symbolic basis, skipped without it); tolerances stated per test.
+"""
+
+import numpy as np
+import pytest
+
+from dobc_ros.analysis.learned import RecursiveLeastSquares, feature_count, polynomial_features, quadratic_features
+
+RNG = np.random.default_rng(16)
+
+
+def test_the_basis_holds_the_constant_every_state_and_every_product_once():
+    x = np.array([2.0, 3.0, 5.0])
+    psi = quadratic_features(x)
+    assert psi.size == feature_count(3) == 10
+    assert psi[0] == 1.0 and list(psi[1:4]) == [2.0, 3.0, 5.0]
+    assert sorted(psi[4:]) == sorted([4.0, 6.0, 10.0, 9.0, 15.0, 25.0])
+
+
+def test_a_cubic_basis_holds_every_monomial_up_to_degree_three_once():
+    x = np.array([2.0, 3.0])
+    psi = polynomial_features(x, 3)
+    assert psi.size == feature_count(2, 3) == 10
+    assert sorted(psi) == sorted([1.0, 2.0, 3.0, 4.0, 6.0, 9.0, 8.0, 12.0, 18.0, 27.0])
+    assert feature_count(4, 3) == 35 and feature_count(4) == 15
+
+
+@pytest.mark.parametrize("degree", [1, 2, 3])
+def test_the_symbolic_basis_is_the_numpy_basis(degree):
+    ca = pytest.importorskip("casadi")
+    xs = ca.SX.sym("x", 4)
+    f = ca.Function("psi", [xs], [polynomial_features(xs, degree)])
+    for _ in range(20):
+        x = RNG.normal(size=4)
+        assert np.max(np.abs(np.asarray(f(x)).ravel() - polynomial_features(x, degree))) < 1e-14
+
+
+def test_without_forgetting_it_recovers_a_model_in_its_span():
+    # y = Theta^T psi(x) exactly: least squares over 400 random states must give Theta back; the ridge of
+    # 1/p0 = 1e-6 biases it by ~1e-9 at most here (tolerance 1e-6)
+    theta = RNG.normal(size=(feature_count(4), 2))
+    fit = RecursiveLeastSquares(feature_count(4), 2, forgetting=1.0, p0=1e6)  # no forgetting: no cap
+    for _ in range(400):
+        psi = quadratic_features(RNG.normal(size=4))
+        fit.update(psi, psi @ theta)
+    assert np.max(np.abs(fit.theta - theta)) < 1e-6
+
+
+def test_forgetting_follows_a_model_that_changes_and_no_forgetting_does_not():
+    # the model switches halfway; with a memory of 50 updates the fit is on the new one 500 updates later
+    # (error < 1e-3), with no forgetting it stays a blend of the two (error > 0.1)
+    before, after = RNG.normal(size=(feature_count(2), 1)), RNG.normal(size=(feature_count(2), 1))
+    fits = {lam: RecursiveLeastSquares(feature_count(2), 1, forgetting=lam) for lam in (1.0, 0.98)}
+    for k in range(1000):
+        psi = quadratic_features(RNG.normal(size=2))
+        for fit in fits.values():
+            fit.update(psi, psi @ (before if k < 500 else after))
+    assert np.max(np.abs(fits[0.98].theta - after)) < 1e-3
+    assert np.max(np.abs(fits[1.0].theta - after)) > 0.1
+
+
+def test_the_covariance_is_capped_when_nothing_excites_it_and_the_excited_direction_still_learns():
+    # one regressor over and over: with forgetting the covariance of the unexcited directions grows as
+    # lam^-k without the cap (0.9^-500 ~ 1e23); its eigenvalues must stay at the cap, and the fit along the
+    # regressor must still reach the data (1e-9; a cap that scaled the whole covariance stalls at ~1e-4)
+    fit = RecursiveLeastSquares(feature_count(2), 1, forgetting=0.9, p0=10.0, max_eigenvalue=50.0)
+    psi = quadratic_features(np.array([0.3, -0.2]))
+    for _ in range(500):
+        fit.update(psi, np.array([1.0]))
+    assert np.max(np.linalg.eigvalsh(fit.P)) <= 50.0 * (1 + 1e-12)
+    assert abs(fit.predict(psi)[0] - 1.0) < 1e-9
+
+
+def test_the_learned_plan_model_is_the_estimate_at_the_measured_state_and_varies_away_from_it():
+    ca = pytest.importorskip("casadi")
+    from dobc_ros.analysis.receding import RecedingSettings, planning_model
+
+    n, m = 2, 2
+    xs, us, ts = ca.SX.sym("x", 4), ca.SX.sym("u", 2), ca.SX.sym("t")
+    f_known = ca.Function("known", [xs, us, ts], [ca.vertcat(xs[2], xs[3], us)])
+    fit = RecursiveLeastSquares(feature_count(4), m, forgetting=1.0)
+    fit.theta = RNG.normal(size=fit.theta.shape)
+    x, dhat, u = np.array([0.1, -0.2, 0.3, 0.05]), np.array([0.4, -0.7]), np.zeros(2)
+    f = planning_model(RecedingSettings(model="learned"), f_known, n, m, x, dhat, fit)
+    assert np.max(np.abs(np.asarray(f(x, u, 0.0)).ravel()[2:] - dhat)) < 1e-12
+    away = x + np.array([0.5, 0.0, 0.0, 0.0])
+    expected = dhat + fit.predict(quadratic_features(away)) - fit.predict(quadratic_features(x))
+    assert np.max(np.abs(np.asarray(f(away, u, 0.0)).ravel()[2:] - expected)) < 1e-12
+    assert np.max(np.abs(expected - dhat)) > 1e-3
+    held = planning_model(RecedingSettings(model="nominal"), f_known, n, m, x, dhat, None)
+    assert np.max(np.abs(np.asarray(held(away, u, 0.0)).ravel()[2:] - dhat)) < 1e-12
