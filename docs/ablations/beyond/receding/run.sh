@@ -17,6 +17,9 @@ $PY --band printed --model true --horizon 100      # H = 5 s
 # realisable, with a state-dependent model of dF + d learned on line (quadratic monomials, RLS, memory 10 s;
 # docs/BEYOND_THE_PAPER.md §6.4): H = 2, 3, 4, 5 s
 for N in 40 60 80 100; do $PY --band printed --model learned --horizon $N > printed_learned_N${N}_r1.log 2>&1; done
+# the same with a cubic basis (35 features), H = 4 and 5 s
+for N in 80 100; do $PY --band printed --model learned --horizon $N --learn-degree 3 > printed_learned_N${N}_r1_deg3.log 2>&1; done
+$PY --band working --model learned --horizon 20 > working_learned_N20_r1.log 2>&1   # H = 1 s
 # tried and stopped by hand at t ~ 8 s (2-10 s per solve): printed_true_N40_r1_minimax.partial.txt
 # $PY --band printed --model true --horizon 40 --objective minimax
 $PY --band working --model nominal --horizon 40              # H = 2 s
