@@ -1,10 +1,13 @@
 """``monitor_rate``: the real-time controller thins out its monitor topics, and a live change takes effect.
 
 The four nodes run the shipped 200 Hz real-time config with ``monitor_rate: 20`` (every 10th sample) on the
-controller. A bag of ``state`` and the two monitor topics recorded during the run must hold every state sample
-but only the samples of index k = 0 mod 10 on ``tracking_error`` and ``fuzzy_weights`` (the same samples on both,
-so a recorder can join them); after ``msg-tools param set ... monitor_rate 0`` the monitors are back on every
-sample. Lockstep refuses ``monitor_rate > 0`` at start, with the reason.
+controller. A bag of ``state``, ``command`` and the two monitor topics recorded during the run must hold, on
+``tracking_error`` and ``fuzzy_weights``, the answered samples (those with a ``command``) of index k = c mod 10
+only and all of those (the same samples on both, so a recorder can join them); after ``msg-tools param set ...
+monitor_rate 0`` the monitors are back on every answered sample. The check is against the commands, not the
+states: a real-time controller that misses a state on a loaded host publishes neither its command nor its
+monitors, and that is not the thinning (on a second host, a KVM guest, 16 % of the states went unanswered in one
+CI run and a check against the states failed). Lockstep refuses ``monitor_rate > 0`` at start, with the reason.
 """
 
 from __future__ import annotations
@@ -46,7 +49,7 @@ def _header_stamps(bag: Path) -> dict[str, list[int]]:
 
 def _record(procs: Processes, name: str, bag: Path, seconds: float) -> dict[str, list[int]]:
     rec = procs.start(name, _tool("bag", "record", "-o", str(bag), "--duration", str(seconds),
-                                  "/dobc/state", "/dobc/tracking_error", "/dobc/fuzzy_weights"))
+                                  "/dobc/state", "/dobc/command", "/dobc/tracking_error", "/dobc/fuzzy_weights"))
     assert rec.wait(60) == 0, procs.log(name)
     return _header_stamps(bag)
 
@@ -74,24 +77,28 @@ def test_monitors_at_monitor_rate_then_every_sample_after_a_live_change(tmp_path
     # of 6 runs here), and --duration counts from the recorder's start: every check is over the span in which the
     # bag has all three topics
     thinned = _common_span(thinned)
-    state = np.array(thinned["state"])
+    state, command = np.array(thinned["state"]), np.array(thinned["command"])
     span = (state.max() - state.min()) / 1e9
-    assert span > 1.0 and len(state) > 200 * span / 3, (len(state), span)  # a third of 200 Hz at the least
-    k0 = state // PERIOD_NS  # the sample index up to a constant offset (stamps are t0 + k T)
+    assert span > 1.0 and len(command) > 200 * span / 3, (len(command), span)  # a third of 200 Hz at the least
+    assert set(command.tolist()) <= set(state.tolist())  # answers to published states only
+    k0 = command // PERIOD_NS  # the sample index up to a constant offset (stamps are t0 + k T)
     for topic in ("tracking_error", "fuzzy_weights"):
         got = np.array(thinned[topic])
         k = got // PERIOD_NS
         assert len(got) > 5, (topic, len(got))
-        assert set(got.tolist()) <= set(state.tolist()), topic  # answers to published states only
-        assert np.all((k - k0[0]) % 10 == (k[0] - k0[0]) % 10), (topic, np.unique((k - k0[0]) % 10))
-        assert len(got) <= len(state) // 10 + 2, (topic, len(got), len(state))
+        assert set(got.tolist()) <= set(command.tolist()), topic  # monitors of answered samples only
+        phase = (k[0] - k0[0]) % 10
+        assert np.all((k - k0[0]) % 10 == phase), (topic, np.unique((k - k0[0]) % 10))
+        due = command[(k0 - k0[0]) % 10 == phase]  # the answered samples of that index
+        assert len(got) >= 0.98 * len(due) - 1, (topic, len(got), len(due))  # ... all of them
     assert thinned["tracking_error"] == thinned["fuzzy_weights"]  # the same samples on both monitors
 
     full = _common_span(full)
-    state, error = np.array(full["state"]), np.array(full["tracking_error"])
+    state, command, error = np.array(full["state"]), np.array(full["command"]), np.array(full["tracking_error"])
     span = (state.max() - state.min()) / 1e9
-    assert span > 0.5 and len(state) > 200 * span / 3, (len(state), span)
-    assert len(error) >= 0.98 * len(state), (len(error), len(state))  # every sample again
+    assert span > 0.5 and len(command) > 200 * span / 3, (len(command), span)
+    assert set(error.tolist()) <= set(command.tolist())
+    assert len(error) >= 0.98 * len(command), (len(error), len(command))  # every answered sample again
     assert np.any(np.diff(error // PERIOD_NS) % 10 != 0)
 
 
