@@ -93,8 +93,9 @@ def _measure(a: argparse.Namespace) -> int:
         except PermissionError:
             print("host_wakeup: SCHED_FIFO not permitted (CAP_SYS_NICE or ulimit -r)", file=sys.stderr)
             return 1
-    header(f"host_wakeup: {a.rate:g} Hz, {a.seconds:g} s per repeat, {a.repeats} repeats, "
-           f"{'SCHED_FIFO ' + str(a.fifo) if a.fifo else 'SCHED_OTHER'}, {'spin' if a.spin else 'sleep'}, "
+    policy = f"SCHED_FIFO {a.fifo}" if a.fifo else "SCHED_OTHER"
+    mode = "spin" if a.spin else "sleep"
+    header(f"host_wakeup: {a.rate:g} Hz, {a.seconds:g} s per repeat, {a.repeats} repeats, {policy}, {mode}, "
            f"guest_halt_poll_ns {'unchanged' if a.haltpoll is None else a.haltpoll}")
     period_ms = 1e3 / a.rate
     runs = []
@@ -104,7 +105,7 @@ def _measure(a: argparse.Namespace) -> int:
         f["steal_pct"] = steal_pct(ticks0, cpu_ticks())
         f["load"] = [load0, os.getloadavg()[0]]
         runs.append(f)
-        print(f"repeat {rep + 1} {'SCHED_FIFO ' + str(a.fifo) if a.fifo else 'SCHED_OTHER'} {'spin' if a.spin else 'sleep'} "
+        print(f"repeat {rep + 1} {policy} {mode} "
               f"{a.rate:g} Hz: lateness p50/p99/p99.9/max "
               f"{f['p50_ms']:.3f}/{f['p99_ms']:.3f}/{f['p99_9_ms']:.3f}/{f['max_ms']:.3f} ms, late > T/2 "
               f"{f['late_half_period_pct']:.3f} %, late > T {f['late_one_period_pct']:.3f} %, steal {f['steal_pct']:.2f} %, "

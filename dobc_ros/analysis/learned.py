@@ -99,7 +99,6 @@ class RecursiveLeastSquares:
         self.P = p0 * np.eye(features)
         self.forgetting = float(forgetting)
         self.max_eigenvalue = float(p0 if max_eigenvalue is None else max_eigenvalue)
-        self.updates = 0
 
     def update(self, psi: Array, y: Array) -> None:
         """One observation ``y`` (outputs,) at regressor ``psi`` (features,)."""
@@ -113,7 +112,6 @@ class RecursiveLeastSquares:
             w, V = np.linalg.eigh(self.P)
             if w[-1] > self.max_eigenvalue:
                 self.P = (V * np.minimum(w, self.max_eigenvalue)) @ V.T
-        self.updates += 1
 
     def predict(self, psi: Array) -> Array:
         """``Theta^T psi``, shape (outputs,)."""

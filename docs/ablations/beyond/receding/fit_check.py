@@ -15,13 +15,12 @@ run with polynomial bases of degree 1-4 (in-sample), i.e. how much of dF + d suc
 from __future__ import annotations
 
 import argparse
-import itertools
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from dobc_ros.analysis.learned import RecursiveLeastSquares, feature_count, quadratic_features
+from dobc_ros.analysis.learned import RecursiveLeastSquares, feature_count, monomials, quadratic_features
 from dobc_ros.core.build import build_plant
 from dobc_ros.core.config import load_params_file, validate
 from dobc_ros.core.labels import state_labels
@@ -32,11 +31,8 @@ TAUS = (0.5, 1.0, 2.0, 4.0)
 
 
 def polynomial(x: np.ndarray, degree: int) -> np.ndarray:
-    """Every monomial of the columns of ``x`` up to ``degree``, with the constant."""
-    cols = [np.ones(len(x))]
-    for d in range(1, degree + 1):
-        cols += [np.prod(x[:, c], axis=1) for c in itertools.combinations_with_replacement(range(x.shape[1]), d)]
-    return np.column_stack(cols)
+    """:func:`dobc_ros.analysis.learned.polynomial_features` of every row of ``x``, shape (N, features)."""
+    return np.column_stack([np.ones(len(x))] + [np.prod(x[:, list(c)], axis=1) for c in monomials(x.shape[1], degree)])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -50,6 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     t, x, dhat = data[:, 0], data[:, [cols.index(c) for c in state_labels(2, 2)]], columns_of(cols, data, "dhat")
     step = float(np.median(np.diff(t)))
     lumped = np.array([plant.true_lumped(xx, tt) for xx, tt in zip(x, t)])
+    psi = np.array([quadratic_features(xx) for xx in x])
     rms = lambda v: np.sqrt(np.mean(np.square(v), axis=0))  # noqa: E731
     print(f"{a.csv.name}, t < {a.until:g} s: std of dF + d {np.round(lumped.std(axis=0), 4).tolist()}, "
           f"observer error rms {np.round(rms(dhat - lumped), 4).tolist()}")
@@ -62,9 +59,9 @@ def main(argv: list[str] | None = None) -> int:
                     j = k + int(round(tau / step))
                     if j < len(t):
                         held.append(dhat[k] - lumped[j])
-                        change = fit.predict(quadratic_features(x[j])) - fit.predict(quadratic_features(x[k]))
+                        change = fit.predict(psi[j] - psi[k])
                         learned.append(dhat[k] + change - lumped[j])
-            fit.update(quadratic_features(x[k]), dhat[k])
+            fit.update(psi[k], dhat[k])
         print(f"memory {memory:g} s, rms prediction error over t > 5 s (e1 / e2): " + "; ".join(
             f"tau {tau:g} s held {fmt(rms(np.array(h)))} learned {fmt(rms(np.array(lr)))}" for tau, (h, lr) in errs.items()))
     for degree in (1, 2, 3, 4):
