@@ -49,7 +49,7 @@ setup(
         "fast": ["numba"],
         "robots": ["pin", "mujoco"],
         "analysis": ["casadi"],
-        "test": ["pytest", "pytest-timeout", "pytest-rerunfailures", "ruff", "mypy", "types-PyYAML", "rosbags>=0.10", "mcap-ros2-support",
+        "test": ["pytest", "pytest-timeout", "pytest-rerunfailures", "pytest-xdist", "ruff", "mypy", "types-PyYAML", "rosbags>=0.10", "mcap-ros2-support",
                  "colcon-common-extensions", "dask[distributed]", "py-spy", "numba"],
     },
     zip_safe=True,

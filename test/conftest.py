@@ -60,16 +60,21 @@ def rng():
 
 
 #: the multi-process tests over real DDS: their wall-clock bounds (a rate, a deadline, a discovery) depend on how a
-#: shared 2-core host schedules 4-6 processes
+#: shared 2-core host schedules 4-6 processes (elsewhere a multi-process test is marked ``@pytest.mark.live``)
 LIVE_FILES = ("_live.py", "test_jazzy_smoke.py")
 
 
 def pytest_collection_modifyitems(config, items):
     """A multi-process test that fails is run once more (pytest-rerunfailures; in a new domain, tmp dir and
     processes), and the run's summary counts it as ``rerun``: a defect fails both runs, one descheduled second
-    of the host does not sink CI (docs/RELIABILITY.md, "Reruns"). The in-process tests never rerun."""
-    if not config.pluginmanager.hasplugin("rerunfailures"):
-        return
+    of the host does not sink CI (docs/RELIABILITY.md, "Reruns"). The in-process tests never rerun.
+
+    With pytest-xdist (``-n 2 --dist loadgroup``, as ``.ci/run``) these multi-process tests are one group, so they
+    run one at a time on one worker, as without xdist, while the other worker takes the in-process tests and the
+    benchmarks' smoke runs (which assert no time): no two of them run at once."""
+    reruns = config.pluginmanager.hasplugin("rerunfailures")
     for item in items:
-        if item.path.name.endswith(LIVE_FILES):
-            item.add_marker(pytest.mark.flaky(reruns=1, reruns_delay=2))
+        if item.path.name.endswith(LIVE_FILES) or item.get_closest_marker("live"):
+            item.add_marker(pytest.mark.xdist_group("live"))
+            if reruns:
+                item.add_marker(pytest.mark.flaky(reruns=1, reruns_delay=2))

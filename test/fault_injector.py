@@ -32,6 +32,7 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 
 LOOP_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100,
@@ -183,18 +184,25 @@ class Flooder:
         self.pubs = {t: self.node.create_publisher(JointState, t, LOOP_QOS) for t in topics}
 
     def flood(self, target: Target, rate: float, seconds: float) -> None:
-        """``rate * seconds`` NaN messages on ``target``'s topic, paced in batches of 10."""
+        """``rate * seconds`` NaN messages on ``target``'s topic, paced in batches of 10. Serialised before the
+        flood (each stamped with the wall-clock time it is due), so that sending one costs no message conversion:
+        the flood's rate then holds on a loaded host too (it is checked by the test)."""
         pub = self.pubs[target.name]
         msg = bad_message("nan", target.labels, target.good, 0)
         n = int(rate * seconds)
-        t0 = time.monotonic()
+        lead = 0.1  # s for the serialisation below (~10 us a message), before the first is due
+        wall0 = time.time_ns() + int(lead * 1e9)
+        wire = []
         for i in range(n):
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(wall0 + int(i * 1e9 / rate), 1_000_000_000)
+            wire.append(serialize_message(msg))
+        t0 = time.monotonic() + max(0.0, (wall0 - time.time_ns()) / 1e9)
+        for i, data in enumerate(wire):
             if i % 10 == 0:
                 ahead = t0 + i / rate - time.monotonic()
                 if ahead > 0:
                     time.sleep(ahead)
-            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(time.time_ns(), 1_000_000_000)
-            pub.publish(msg)
+            pub.publish(data)
         target.flood_seconds = time.monotonic() - t0
         target.flood_sent = n
         target.bad["non-finite value"] = target.bad.get("non-finite value", 0) + n

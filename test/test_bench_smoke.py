@@ -7,16 +7,15 @@ multi-process ones use a ROS_DOMAIN_ID in 200-230 (the benchmarks' range).
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 
 import pytest
 
-from ros_helpers import ROOT
+from ros_helpers import ROOT, module_domain_id
 
 BENCH = ROOT / "bench"
-DOMAIN = str(220 + os.getpid() % 10)
+DOMAIN = module_domain_id(220)
 
 
 def _run(script: str, *args: str, timeout: float = 240) -> str:

@@ -256,6 +256,7 @@ def test_live_cross_check_skips_conditions_the_change_does_not_touch():
     assert cross_check(validate({"observer_gain": [1.2]})[0], list(SCHEMA), ["gamma"]) == []  # warned once, not per set
 
 
+@pytest.mark.live
 def test_launch_with_an_exponent_literal_draws_its_bar_and_equals_dobc_sim(tmp_path):
     """Live: the nodes (rcl) read ``delta: 5e-4`` as 0.0005 -- the lockstep run equals ``dobc-sim`` of the
     ``0.0005`` file to 1e-9 -- and on a terminal ``dobc-launch`` draws the lockstep bar from ``/clock``."""

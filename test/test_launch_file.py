@@ -354,6 +354,7 @@ def test_real_launch_api_loads_the_description(tmp_path, monkeypatch):
     assert sum(type(a).__name__ == "RegisterEventHandler" for a in actions) == len(nodes) + 1
 
 
+@pytest.mark.live
 @needs_launch
 @pytest.mark.skipif(COLCON is None, reason="colcon not installed")
 @pytest.mark.timeout(300)

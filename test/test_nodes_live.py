@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -111,12 +112,20 @@ class ParamSetter:
         "import json, sys, rclpy\n"
         "from rclpy.parameter import Parameter\n"
         "from rclpy.parameter_client import AsyncParameterClient\n"
+        "from sensor_msgs.msg import JointState\n"
         "rclpy.init()\n"
         "n = rclpy.create_node('setter')\n"
         "c = AsyncParameterClient(n, sys.argv[1])\n"
+        "commands = []\n"
+        "n.create_subscription(JointState, '/dobc/command', commands.append, 10)\n"
         "assert c.wait_for_services(30.0)\n"
         "print('ready', flush=True)\n"
         "for line in sys.stdin:\n"
+        "    if line.strip() == 'wait':\n"
+        "        while not commands:\n"
+        "            rclpy.spin_once(n, timeout_sec=0.1)\n"
+        "        print(json.dumps(len(commands)), flush=True)\n"
+        "        continue\n"
         "    f = c.set_parameters([Parameter(k, value=v) for k, v in json.loads(line).items()])\n"
         "    rclpy.spin_until_future_complete(n, f, timeout_sec=10.0)\n"
         "    print(json.dumps([[r.successful, r.reason] for r in f.result().results]), flush=True)\n"
@@ -130,10 +139,15 @@ class ParamSetter:
         assert self.p.stdout is not None and self.p.stdout.readline().strip() == "ready"
 
     def set(self, assignments: dict) -> list:
-        import json
+        return self._ask(json.dumps(assignments))
 
+    def wait_for_command(self) -> int:
+        """Return once the setter has received a ``/dobc/command`` (the loop has computed a step)."""
+        return self._ask("wait")
+
+    def _ask(self, line: str):
         assert self.p.stdin is not None and self.p.stdout is not None
-        self.p.stdin.write(json.dumps(assignments) + "\n")
+        self.p.stdin.write(line + "\n")
         self.p.stdin.flush()
         return json.loads(self.p.stdout.readline())
 
@@ -148,8 +162,9 @@ def test_parameter_set_during_run_applies_from_next_step_and_refusals_give_reaso
     def during(procs):
         setter = ParamSetter(procs.domain_id, "/dobc/adaptive_fuzzy_controller")
         try:
-            assert wait_for(lambda: "starting the lockstep run" in (tmp_path / "plant_simulator.log").read_text(), 60)
-            time.sleep(0.05)
+            # after the loop's first step (a fixed sleep after the plant's start was not enough on a loaded host:
+            # the change then landed before step 0's command and the check k > 0 below failed)
+            setter.wait_for_command()
             results["good"] = setter.set({"gamma": 60})  # an integer literal for a double
             results["bad"] = setter.set({"gamma": 0.1})
             results["hurwitz"] = setter.set({"k": [-2.0]})

@@ -421,6 +421,7 @@ def test_section4_uses_the_exact_inverse():
 
 # --------------------------------------------------------------------------- the node suite (live: deselected by -k "not live")
 
+@pytest.mark.live
 @pytest.mark.timeout(300)
 @pytest.mark.parametrize("which", ["near_singular", "plugin"])
 def test_live_nodes_select_library_and_plugin_plants(which, tmp_path, monkeypatch):

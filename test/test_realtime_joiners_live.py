@@ -24,15 +24,14 @@ The goal's < 0.5 percentage points of extra missed ticks is the bench's to asser
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 
 import pytest
 
-from ros_helpers import ROOT
+from ros_helpers import ROOT, module_domain_id
 
-DOMAIN = str(200 + os.getpid() % 10)
+DOMAIN = module_domain_id(200)
 
 
 def _fifo_allowed() -> bool:

@@ -465,6 +465,7 @@ def test_bench_mujoco_step_smoke():
 
 
 @pytest.mark.timeout(240)
+@pytest.mark.live
 def test_four_node_lockstep_with_mujoco_equals_dobc_sim(tmp_path):
     """The node suite of today (the /dobc/state layout) already steps MuJoCo per sample: lockstep = dobc-sim.
 
