@@ -190,7 +190,7 @@ class Flooder:
         pub = self.pubs[target.name]
         msg = bad_message("nan", target.labels, target.good, 0)
         n = int(rate * seconds)
-        lead = 0.1  # s for the serialisation below (~10 us a message), before the first is due
+        lead = 0.2  # s for the serialisation below (20-60 us a message here), before the first is due
         wall0 = time.time_ns() + int(lead * 1e9)
         wire = []
         for i in range(n):

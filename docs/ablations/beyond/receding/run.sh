@@ -20,6 +20,9 @@ for N in 40 60 80 100; do $PY --band printed --model learned --horizon $N > prin
 # the same with a cubic basis (35 features), H = 4 and 5 s
 for N in 80 100; do $PY --band printed --model learned --horizon $N --learn-degree 3 > printed_learned_N${N}_r1_deg3.log 2>&1; done
 $PY --band working --model learned --horizon 20 > working_learned_N20_r1.log 2>&1   # H = 1 s
+# the next horizon of the sweep, H = 6 s (run in a later session, after the four above): learned, and true as its reference
+$PY --band printed --model learned --horizon 120 > printed_learned_N120_r1.log 2>&1
+$PY --band printed --model true --horizon 120 > printed_true_N120_r1.log 2>&1
 # tried and stopped by hand at t ~ 8 s (2-10 s per solve): printed_true_N40_r1_minimax.partial.txt
 # $PY --band printed --model true --horizon 40 --objective minimax
 $PY --band working --model nominal --horizon 40              # H = 2 s
