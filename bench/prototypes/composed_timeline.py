@@ -77,8 +77,11 @@ def run_child(seconds: float, chrt: int | None, out: Path, domain_id: int) -> in
     args = cmd[cmd.index("-m") + 2:]
     code = "WRAPPED = " + repr([w[:5] for w in WRAPPED]) + "\n" + CHILD
     pre = ["chrt", "-f", str(chrt)] if chrt else []
-    p = subprocess.run(pre + [sys.executable, "-c", code, str(out), *args], env=launch.env, capture_output=True, text=True,
-                       timeout=seconds + 60, cwd=ROOT)
+    try:
+        p = subprocess.run(pre + [sys.executable, "-c", code, str(out), *args], env=launch.env, capture_output=True,
+                           text=True, timeout=seconds + 60, cwd=ROOT)
+    finally:
+        launch._overrides.unlink(missing_ok=True)  # the parameters file Launch.stop() would remove
     return p.returncode
 
 
