@@ -7,7 +7,9 @@ to its *strategy*, given at start, and computes when the strategy returns a
 * :class:`LockstepJoin` (``time_mode: lockstep``): exact-stamp join. The trigger
   (the state x_k) and every other input stamped for sample k (``lag`` periods
   earlier: the observer's drive of k-1) must be in; a re-sent trigger that was
-  answered returns :attr:`Outcome.ANSWER_AGAIN` (answer again, do not recompute);
+  answered returns :attr:`Outcome.ANSWER_AGAIN` (answer again, do not recompute),
+  one still waiting for an input :attr:`Outcome.RESEND_PREVIOUS` (re-send the
+  answer to k-1: a peer that joins it ``lag`` periods later may have lost it);
   stamps are classified by :func:`classify` (:class:`Stamp`), older samples are
   counted, samples that skip ahead refused.
 * :class:`RealtimeJoin` (``time_mode: realtime``): the newest sample per input, each
@@ -62,6 +64,11 @@ class Outcome(Enum):
 
     #: a re-sent trigger already answered: publish the same answer again, do not recompute
     ANSWER_AGAIN = "answer again"
+    #: lockstep: a re-sent trigger not answered yet (an input of its sample is missing): publish the answer to the
+    #: previous sample again, since a peer that joins it with a lag (the observer: the drive of k-1) may have lost
+    #: it and waits as this node does; the plant's re-send of x_k repairs a lost state, command or answer to x_k,
+    #: this repairs a lost drive
+    RESEND_PREVIOUS = "re-send previous"
     #: real time: the trigger (the state) is older than ``stale_after_periods`` periods
     TRIGGER_STALE = "trigger stale"
 
@@ -283,7 +290,9 @@ class LockstepJoin(_JoinBase):
                 self.pending = sample
             elif kind is Stamp.REPEAT:
                 self.counters.accept(topic)
-                return Outcome.ANSWER_AGAIN if self.pending is None else None
+                if self.pending is None:
+                    return Outcome.ANSWER_AGAIN
+                return Outcome.RESEND_PREVIOUS if self.last is not None else None
         # another input: the samples of sample k (or of k - lag) arrive from the last answered stamp to one period after it
         elif self.last is None or self.last <= s <= self.last + self.period_ns:
             kind = Stamp.NEW

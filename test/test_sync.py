@@ -119,13 +119,18 @@ def test_resent_state_is_answered_again_without_recomputing():
     assert counts.rejected == [] and counts.old == []
 
 
-def test_resent_state_while_waiting_is_not_answered():
-    join = lockstep_controller(Counts())
-    for topic in (STATE, REF, DHAT):
+def test_resent_state_while_waiting_asks_for_the_previous_answer_again():
+    counts = Counts()
+    join = lockstep_controller(counts)
+    assert join.offer(STATE, sample(0), NOW) is None
+    assert join.offer(STATE, sample(0), NOW) is None  # x_0 re-sent while waiting: no previous answer to re-send
+    for topic in (REF, DHAT):
         join.offer(topic, sample(0), NOW)
     join.answered(0)
     join.offer(STATE, sample(1), NOW)  # waits for y_d(t_1) and D̂_1
-    assert join.offer(STATE, sample(1), NOW) is None  # no answer yet: nothing to repeat
+    # no answer to x_1 yet: re-send the answer to x_0 (its drive may be what the observer lost)
+    assert join.offer(STATE, sample(1), NOW) is Outcome.RESEND_PREVIOUS
+    assert counts.rejected == [] and counts.old == []
 
 
 def test_unanswered_join_is_computed_again_on_the_resend():

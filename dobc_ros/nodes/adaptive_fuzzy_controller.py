@@ -48,6 +48,9 @@ GAIN_PARAMS = ("k", "gamma", "beta", "adaptation_gain", "delta")
 #: published every sample (fuzzy_term: with observer_fuzzy_drive only); the others (monitor topics) only while they
 #: have a subscriber
 LOOP_OUTPUTS = (TOPIC_COMMAND, TOPIC_VIRTUAL, TOPIC_FUZZY_TERM)
+#: re-sent for a re-sent state still waiting (lockstep, Outcome.RESEND_PREVIOUS): the outputs a peer may join with a
+#: lag (the observer's drive: virtual_control, command, fuzzy_term; applied_input, mirrored on a robot)
+LAGGED_OUTPUTS = (*LOOP_OUTPUTS, TOPIC_APPLIED)
 #: the monitor topics ``monitor_rate`` thins out (real time)
 MONITORS = (TOPIC_ERROR, TOPIC_WEIGHTS)
 #: the inputs besides the state: the reference is held when stale; D̂ is dropped when stale (D̂ = 0 is used)
@@ -113,6 +116,11 @@ class AdaptiveFuzzyControllerNode(DobcNode, ManagedNode):
         if out is Outcome.ANSWER_AGAIN:
             for topic, msg in self.last_msgs:
                 self.pubs[topic].publish(msg)  # a re-sent state: repeat our answer
+        elif out is Outcome.RESEND_PREVIOUS:
+            # a re-sent state we still wait on (for D̂_k or y_d(t_k)): the observer may wait on our drive of k-1 (lost)
+            for topic, msg in self.last_msgs:
+                if topic in LAGGED_OUTPUTS:  # not the monitors, nor the mirrored state (a recorder has them)
+                    self.pubs[topic].publish(msg)
         elif out is Outcome.TRIGGER_STALE:
             periods = self.values["stale_after_periods"]
             if self.robot_pub is None:

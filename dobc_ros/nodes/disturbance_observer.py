@@ -69,7 +69,8 @@ class DisturbanceObserverNode(DobcNode, ManagedNode):
         sample = self.receive_state(msg) if topic == TOPIC_STATE else self.receive(topic, msg, self.labels[topic])
         if sample is not None:
             out = self.sync.offer(topic, sample, self.now())
-            if out is None and topic == TOPIC_STATE and self.obs.fuzzy_drive and self.params.lockstep:
+            waiting = out is None or out is Outcome.RESEND_PREVIOUS  # our D̂_{k-1} is joined by no one later: nothing to re-send
+            if waiting and topic == TOPIC_STATE and self.obs.fuzzy_drive and self.params.lockstep:
                 self.check_fuzzy_term(sample.stamp_ns)
             self.act(out)
 

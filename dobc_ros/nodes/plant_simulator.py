@@ -70,6 +70,7 @@ class PlantSimulator(DobcNode):
         self.stop_k = int(round(v["stop_time"] / self.T)) if v["stop_time"] > 0 else None
         self.labels = dict(x=self.state_labels, v=vector_labels("v", self.m), u=vector_labels("u", self.m))
         self.order, self.hold = CommandOrder(), CommandHold(np.zeros(self.m))
+        self.last_applied: bytes | None = None  # u_{k-1} serialised, re-sent with x_k (lockstep)
         if self.robot:
             self.joints = [str(j) for j in v["joints"]]
             self.pub_state = self.create_publisher(JointState, str(v["joint_states_topic"]), self.writer_qos)
@@ -153,10 +154,11 @@ class PlantSimulator(DobcNode):
         self.publish_state()
         self.publish_applied(applied)
 
-    def publish_applied(self, msg: JointState) -> None:
+    def publish_applied(self, msg: bytes) -> None:
         """``applied_input`` (the suite's layout; on the robot interface the controller publishes it)."""
         if self.pub_applied is not None:
             self.pub_applied.publish(msg)
+            self.last_applied = msg
 
     def peers_matched(self) -> bool:
         """Start condition: see :func:`dobc_ros.ros.topics.peers_matched`; a robot: ``start_after_subscribers``
@@ -203,6 +205,8 @@ class PlantSimulator(DobcNode):
         elif self.gate.started:
             if self.sync.resend_due(now):  # type: ignore[union-attr]
                 self.publish_state()  # receivers answer a re-sent sample again without recomputing
+                if self.last_applied is not None:  # and u_{k-1}: an observer driven by it may have lost it
+                    self.publish_applied(self.last_applied)
             self.diag.values.update(step=str(self.k), sim_time=f"{self.k * self.T:.6f}")
 
     def realtime_tick(self) -> None:
