@@ -26,6 +26,8 @@ from ros_helpers import ROOT, Processes, node_cmd, wait_for
 REALTIME = ROOT / "config" / "paper_sec5_working_realtime.yaml"  # control_rate 200 Hz
 LOOP_TOPICS = ("state", "reference", "tracking_error", "command", "applied_input", "virtual_control",
                "disturbance_estimate", "fuzzy_weights")
+#: what every ROS 2 node of the loop adds to the graph
+NODE_TOPICS = ("/diagnostics", "/rosout", "/parameter_events")
 RECORD_TIME = 3.0  # s of recording before the signal
 pytestmark = pytest.mark.timeout(180)
 
@@ -68,9 +70,11 @@ def _record_and_signal(tmp_path: Path, signals: list[tuple[float, int]]) -> tupl
     with procs:
         _start_loop(procs)
         rec = procs.start("recorder", _tool("bag", "record", "-a", "-o", str(bag)))
-        # every loop topic subscribed (-a finds them over a few discovery rounds on a loaded machine), plus
-        # /parameter_events at the least
-        assert wait_for(lambda: _topics_recorded(procs.log("recorder")) > len(LOOP_TOPICS), 30), procs.log("recorder")
+        # every topic of the graph subscribed: the loop's and the nodes' /diagnostics, /rosout, /parameter_events
+        # (-a finds them over a few discovery rounds on a loaded machine). Not "more than the loop's": that let a
+        # fresh-clone CI run start its 3 s with 10 of the 11 (applied_input found 2 s later, span 0.997 s, twice)
+        everything = len(LOOP_TOPICS) + len(NODE_TOPICS)
+        assert wait_for(lambda: _topics_recorded(procs.log("recorder")) >= everything, 30), procs.log("recorder")
         time.sleep(RECORD_TIME)
         first = None
         for delay, signum in signals:
