@@ -22,7 +22,7 @@ def main(argv: list[str]) -> int:
     joins = [(t - off, kind) for t, kind in run["joins"]]
     first = joins[0][0]
     print("joins [s after the first]:", [(round(t - first, 2), kind) for t, kind in joins])
-    for path in sorted(glob.glob(f"{argv[1]}/*.txt")):
+    for path in sorted(p for p in glob.glob(f"{argv[1]}/*.txt") if not p.rsplit("/", 1)[-1].startswith("threads-")):
         name = path.rsplit("/", 1)[-1].split("-")[0]
         pubs, subs, frames = [], [], []
         for line in open(path):

@@ -4,7 +4,8 @@ In every process started as ``python -m dobc_ros.nodes.<name>`` (what dobc-launc
 ``DOBC_STALL_PROBE_DIR`` set, it records each ``Publisher.publish`` (monotonic start, duration, topic), each
 subscription callback (start, duration, topic), and every ~1 ms the main thread's four innermost frames (from a
 daemon thread); at exit it writes them to ``$DOBC_STALL_PROBE_DIR/<name>-<pid>.txt`` (lines ``P t d topic``,
-``S t d topic``, ``F t frames``). ``DOBC_PROBE_BE=1`` also makes the loop's depth-100 subscriptions best effort
+``S t d topic``, ``F t frames``); ``DOBC_PROBE_THREADS=1`` adds snapshots of the process's threads from /proc during
+a reception gap (``_thread_shots``). ``DOBC_PROBE_BE=1`` also makes the loop's depth-100 subscriptions best effort
 (the experiment of docs/PERFORMANCE.md "What a join does to one process per node"). Not for production: it
 patches rclpy. Used as::
 
@@ -54,10 +55,43 @@ if os.environ.get("DOBC_STALL_PROBE_DIR") and "dobc_ros.nodes." in _argv:
             qos = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, history=HistoryPolicy.KEEP_LAST, depth=100)
         return _cs(self, msg_type, topic, wrapped, qos, **kw)
 
+    _shots: list[float] = []
+    _t_start = time.monotonic()
+
+    def _read(path: str) -> str:
+        try:
+            with open(path) as f:
+                return f.read().strip()
+        except OSError as exc:
+            return f"<{exc.errno}>"
+
+    def _thread_shots() -> None:
+        """``DOBC_PROBE_THREADS=1``: once no subscription callback came for 80 ms (at most 12 times, 1 s apart),
+        write every thread's name, state, wchan and current syscall (number, first two arguments: for a futex its
+        address and op) from /proc, 4 times 60 ms apart, to ``threads-<name>-<pid>-<n>.txt``."""
+        now = time.monotonic()
+        if (not SUB or len(_shots) >= 12 or not os.environ.get("DOBC_PROBE_THREADS") or now - _t_start < 5
+                or now - SUB[-1][0] <= 0.08 or (_shots and now - _shots[-1] <= 1.0)):
+            return
+        _shots.append(now)
+        base = f"/proc/{os.getpid()}/task"
+        out = os.path.join(os.environ["DOBC_STALL_PROBE_DIR"], f"threads-{_name}-{os.getpid()}-{len(_shots)}.txt")
+        with open(out, "w") as fh:
+            for shot in range(4):
+                fh.write(f"# shot {shot} at monotonic {time.monotonic():.6f}, "
+                         f"{1e3 * (time.monotonic() - SUB[-1][0]):.1f} ms after the last callback\n")
+                for tid in sorted(os.listdir(base), key=int):
+                    stat = _read(f"{base}/{tid}/stat").rsplit(")", 1)[-1].split()
+                    fh.write(f"{tid} {_read(f'{base}/{tid}/comm')!r} state={stat[0] if stat else '?'} "
+                             f"wchan={_read(f'{base}/{tid}/wchan')} syscall={_read(f'{base}/{tid}/syscall').split()[:3]}\n")
+                fh.flush()
+                time.sleep(0.06)
+
     def _sampler() -> None:
         frames = sys._current_frames
         while True:
             time.sleep(0.001)
+            _thread_shots()
             f = frames().get(_main)
             chain = []
             while f is not None and len(chain) < 4:
