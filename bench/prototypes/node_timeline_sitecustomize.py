@@ -5,7 +5,8 @@ In every process started as ``python -m dobc_ros.nodes.<name>`` (what dobc-launc
 subscription callback (start, duration, topic), and every ~1 ms the main thread's four innermost frames (from a
 daemon thread); at exit it writes them to ``$DOBC_STALL_PROBE_DIR/<name>-<pid>.txt`` (lines ``P t d topic``,
 ``S t d topic``, ``F t frames``); ``DOBC_PROBE_THREADS=1`` adds snapshots of the process's threads from /proc during
-a reception gap (``_thread_shots``). ``DOBC_PROBE_BE=1`` also makes the loop's depth-100 subscriptions best effort
+a reception gap (``_thread_shots``), ``DOBC_PROBE_GDB=<node name>`` native stacks of that node's first gap
+(``_freeze_for_gdb``). ``DOBC_PROBE_BE=1`` also makes the loop's depth-100 subscriptions best effort
 (the experiment of docs/PERFORMANCE.md "What a join does to one process per node"). Not for production: it
 patches rclpy. Used as::
 
@@ -74,6 +75,8 @@ if os.environ.get("DOBC_STALL_PROBE_DIR") and "dobc_ros.nodes." in _argv:
                 or now - SUB[-1][0] <= 0.08 or (_shots and now - _shots[-1] <= 1.0)):
             return
         _shots.append(now)
+        if os.environ.get("DOBC_PROBE_GDB") == _name and len(_shots) == 1:
+            _freeze_for_gdb(now)
         base = f"/proc/{os.getpid()}/task"
         out = os.path.join(os.environ["DOBC_STALL_PROBE_DIR"], f"threads-{_name}-{os.getpid()}-{len(_shots)}.txt")
         with open(out, "w") as fh:
@@ -86,6 +89,25 @@ if os.environ.get("DOBC_STALL_PROBE_DIR") and "dobc_ros.nodes." in _argv:
                              f"wchan={_read(f'{base}/{tid}/wchan')} syscall={_read(f'{base}/{tid}/syscall').split()[:3]}\n")
                 fh.flush()
                 time.sleep(0.06)
+
+    def _freeze_for_gdb(now: float) -> None:
+        """``DOBC_PROBE_GDB=<node name>``: at that node's first gap, start gdb on this process (all threads' native
+        stacks to ``gdb-<name>-<pid>.txt``) and SIGSTOP the process at once: gdb needs ~0.6 s to attach, longer than
+        a window, and reads the state frozen inside it; it then detaches and sends SIGCONT (the run is disturbed)."""
+        import signal
+        import subprocess
+        pid = str(os.getpid())
+        path = os.path.join(os.environ["DOBC_STALL_PROBE_DIR"], f"gdb-{_name}-{pid}.txt")
+        fh = open(path, "w")  # noqa: SIM115 - handed to gdb, which outlives this call
+        fh.write(f"# gdb started at monotonic {time.monotonic():.6f}, {1e3 * (now - SUB[-1][0]):.1f} ms after the last callback\n")
+        fh.flush()
+        subprocess.Popen(["gdb", "-p", pid, "-batch", "-nx", "-ex", "set pagination off",
+                          "-ex", "python import time; print('# attached at monotonic %.6f' % time.monotonic())",
+                          "-ex", "thread apply all bt 25", "-ex", "detach", "-ex", f"shell kill -CONT {pid}"],
+                         stdout=fh, stderr=subprocess.STDOUT)
+        fh.write(f"# SIGSTOP at monotonic {time.monotonic():.6f}\n")
+        fh.flush()
+        os.kill(os.getpid(), signal.SIGSTOP)
 
     def _sampler() -> None:
         frames = sys._current_frames
