@@ -12,7 +12,10 @@ survivor records when each ``a`` arrived. Reported per run: the largest tick
 gap and the longest ``publish()`` before and after the kill, and the survivor's
 largest receive gap after it. Run per Fast DDS transport
 (``FASTDDS_BUILTIN_TRANSPORTS``: ``DEFAULT`` = shared memory + UDPv4, ``UDPv4``,
-``SHM``).
+``SHM``). **But** with ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (set here, as in every bench)
+rmw_fastrtps configures the transports itself and the variable has no effect: the three runs are the
+same configuration (``bench/results/fastdds_transport_env_check.txt``); the option is kept so that the
+earlier results can be re-run as they were.
 
 Usage::
 
