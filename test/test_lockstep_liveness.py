@@ -6,8 +6,8 @@ with a fake clock. Each stand-in reacts to what its strategy returns the way its
 * plant (:class:`PlantLockstep`): steps on the command of its sample, publishes x_{k+1} then u_k
   (``applied_input``); with no command ``RESEND_AFTER`` s after a send, it sends x_k and u_{k-1} again;
 * reference generator, observer: answer a new state; on ``ANSWER_AGAIN`` publish the answer again;
-* controller: the same, and on ``RESEND_PREVIOUS`` (a re-sent state it still waits on) it publishes its loop
-  outputs of the previous sample again (command, virtual_control): the observer joins virtual_control with a lag.
+* controller: the same, and on ``RESEND_PREVIOUS`` (a re-sent state it still waits on) it publishes its
+  virtual_control of the previous sample again (not the command): the observer joins it with a lag.
 
 The dynamics are stand-ins (any arithmetic that makes every message's value matter): what is checked is that the
 loop goes on and that every node computed with the same samples as in the run without a loss.
@@ -27,6 +27,7 @@ T_NS = 5_000_000
 STATE, REF, DHAT, VIRTUAL, COMMAND, APPLIED = ("state", "reference", "disturbance_estimate", "virtual_control",
                                                "command", "applied_input")
 SAMPLES = 6
+LAGGED = (VIRTUAL, APPLIED)  # the controller node's LAGGED_OUTPUTS in this bus's names
 WATCH = 0.02  # s: the plant's lockstep watch timer
 
 
@@ -82,9 +83,13 @@ class Node:
 
     def receive(self, topic: str, s: Sample) -> None:
         out = self.join.offer(topic, s, Now(0.0))
-        if out is Outcome.ANSWER_AGAIN or (out is Outcome.RESEND_PREVIOUS and self.resend_previous):
+        if out is Outcome.ANSWER_AGAIN:
             for name, msg in self.answers:
                 self.bus.publish(name, msg)
+        elif out is Outcome.RESEND_PREVIOUS and self.resend_previous:
+            for name, msg in self.answers:
+                if name in LAGGED:  # as the controller node: what the observer joins with a lag, not the command
+                    self.bus.publish(name, msg)
         elif isinstance(out, Joined):
             values = self.compute(out)
             self.log.append((out.stamp_ns, values))
@@ -204,12 +209,12 @@ def test_controller_node_resends_its_lagged_outputs_of_the_previous_sample_not_t
     from types import SimpleNamespace
 
     from dobc_ros.nodes.adaptive_fuzzy_controller import LOOP_OUTPUTS, MONITORS, AdaptiveFuzzyControllerNode
-    from dobc_ros.ros.topics import TOPIC_APPLIED, TOPIC_STATE
+    from dobc_ros.ros.topics import TOPIC_APPLIED, TOPIC_FUZZY_TERM, TOPIC_STATE, TOPIC_VIRTUAL
     sent: list[tuple[str, object]] = []
     topics = (*LOOP_OUTPUTS, *MONITORS, TOPIC_APPLIED, TOPIC_STATE)  # a robot's controller mirrors u and x
     node = SimpleNamespace(pubs={t: Recorder(t, sent) for t in topics}, last_msgs=[(t, f"{t}@k-1") for t in topics])
     AdaptiveFuzzyControllerNode.act(node, Outcome.RESEND_PREVIOUS)  # type: ignore[arg-type]
-    assert sent == [(t, f"{t}@k-1") for t in (*LOOP_OUTPUTS, TOPIC_APPLIED)]
+    assert sent == [(t, f"{t}@k-1") for t in (TOPIC_VIRTUAL, TOPIC_FUZZY_TERM, TOPIC_APPLIED)]  # not the command
     sent.clear()
     AdaptiveFuzzyControllerNode.act(node, Outcome.ANSWER_AGAIN)  # type: ignore[arg-type]
     assert sent == [(t, f"{t}@k-1") for t in topics]  # an answered sample: the whole answer again

@@ -48,9 +48,12 @@ GAIN_PARAMS = ("k", "gamma", "beta", "adaptation_gain", "delta")
 #: published every sample (fuzzy_term: with observer_fuzzy_drive only); the others (monitor topics) only while they
 #: have a subscriber
 LOOP_OUTPUTS = (TOPIC_COMMAND, TOPIC_VIRTUAL, TOPIC_FUZZY_TERM)
-#: re-sent for a re-sent state still waiting (lockstep, Outcome.RESEND_PREVIOUS): the outputs a peer may join with a
-#: lag (the observer's drive: virtual_control, command, fuzzy_term; applied_input, mirrored on a robot)
-LAGGED_OUTPUTS = (*LOOP_OUTPUTS, TOPIC_APPLIED)
+#: re-sent for a re-sent state still waiting (lockstep, Outcome.RESEND_PREVIOUS): the outputs the observer joins with
+#: a lag (virtual_control, fuzzy_term; applied_input, mirrored on a robot). Not the command: the plant has stepped
+#: on it, and a lifecycle pause ends with a zero command of that stamp, which a re-sent one would contradict on the
+#: topic (test_lifecycle_live); so a command lost to an observer driven by it (``observer_drive: plant_input``) is
+#: not repaired
+LAGGED_OUTPUTS = (TOPIC_VIRTUAL, TOPIC_FUZZY_TERM, TOPIC_APPLIED)
 #: the monitor topics ``monitor_rate`` thins out (real time)
 MONITORS = (TOPIC_ERROR, TOPIC_WEIGHTS)
 #: the inputs besides the state: the reference is held when stale; D̂ is dropped when stale (D̂ = 0 is used)
