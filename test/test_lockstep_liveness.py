@@ -20,6 +20,7 @@ from collections.abc import Callable
 
 import numpy as np
 import pytest
+from test_sync import Counts  # what a strategy counts (the node's /diagnostics counters)
 
 from dobc_ros.sync import RESEND_AFTER, Input, Joined, LockstepJoin, Now, Outcome, PlantLockstep, Sample
 
@@ -29,20 +30,6 @@ STATE, REF, DHAT, VIRTUAL, COMMAND, APPLIED = ("state", "reference", "disturbanc
 SAMPLES = 6
 LAGGED = (VIRTUAL, APPLIED)  # the controller node's LAGGED_OUTPUTS in this bus's names
 WATCH = 0.02  # s: the plant's lockstep watch timer
-
-
-class Counts:
-    def __init__(self) -> None:
-        self.rejected: list[tuple[str, str]] = []
-
-    def accept(self, topic: str) -> None:
-        pass
-
-    def reject(self, topic: str, why: str) -> None:
-        self.rejected.append((topic, why))
-
-    def count_old(self, topic: str) -> None:
-        pass
 
 
 class Bus:

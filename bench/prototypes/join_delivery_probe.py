@@ -26,19 +26,7 @@ import sys
 import time
 
 import numpy as np
-
-JOINER = r'''
-import rclpy, time, sys
-from sensor_msgs.msg import JointState
-from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
-rclpy.init()
-n = rclpy.create_node("joiner")
-n.create_subscription(JointState, "/t", lambda m: None,
-                      QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=10))
-end = time.monotonic() + float(sys.argv[1])
-while time.monotonic() < end:
-    rclpy.spin_once(n, timeout_sec=0.05)
-'''
+from join_stall_probe import JOINER  # the same joiner (this directory is on sys.path when run as a script)
 
 
 def _executor(kind: str):  # noqa: ANN202 - rclpy's executors are untyped
@@ -105,7 +93,7 @@ def parent(a: argparse.Namespace) -> None:
     joiners = []
     for _ in range(a.joins):
         starts.append(round(time.time() % 1000, 3))
-        joiners.append(subprocess.Popen([sys.executable, "-c", JOINER, "2.0"]))
+        joiners.append(subprocess.Popen([sys.executable, "-c", JOINER, "2.0", "10"]))
         time.sleep(a.every)
     sub.wait()
     pub.wait()

@@ -20,6 +20,7 @@ import time
 
 import numpy as np
 
+#: a plain rclpy subscriber of /t: argv[1] = seconds to live, argv[2] = its reader's depth (default 100)
 JOINER = r'''
 import rclpy, time, sys
 from sensor_msgs.msg import JointState
@@ -27,7 +28,8 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
 rclpy.init()
 n = rclpy.create_node("joiner")
 n.create_subscription(JointState, "/t", lambda m: None,
-                      QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST, depth=100))
+                      QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+                                 depth=int(sys.argv[2]) if len(sys.argv) > 2 else 100))
 end = time.monotonic() + float(sys.argv[1])
 while time.monotonic() < end:
     rclpy.spin_once(n, timeout_sec=0.05)
