@@ -15,14 +15,15 @@ NODES = ["plant_simulator", "disturbance_observer", "adaptive_fuzzy_controller",
 ROS_WHEELS = ["rclpy", "rmw-fastrtps-cpp", "std-msgs", "geometry-msgs", "sensor-msgs", "diagnostic-msgs", "rosgraph-msgs"]
 
 class BuildPyWithConfigs(build_py):
-    """Also copy config/*.yaml into the package (dobc_ros/config/): a wheel then carries its default scenario."""
+    """Also copy config/*.yaml and *.xml into the package (dobc_ros/config/): a wheel then carries its default scenario
+    and the Fast DDS profile of ``--transport udp-loopback``."""
 
     def run(self):
         super().run()
         if not getattr(self, "editable_mode", False):  # an editable install reads config/ of the checkout
             target = f"{self.build_lib}/{PACKAGE}/config"
             self.mkpath(target)
-            for path in glob("config/*.yaml"):
+            for path in glob("config/*.yaml") + glob("config/*.xml"):
                 self.copy_file(path, target)
 
 
@@ -33,7 +34,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
-        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml") + glob("config/*.xml")),
         (f"share/{PACKAGE}/launch", glob("launch/*.py")),
         (f"share/{PACKAGE}/models", glob("models/*.urdf") + glob("models/*.xml")),
     ],

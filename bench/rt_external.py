@@ -165,11 +165,12 @@ def run_once(obs: Observer, config: Path, duration: float, domain_id: int, compo
     obs.reset()
     env = ros_env(domain_id)
     tree = env_extra.get("tree")
-    env.update({k: v for k, v in env_extra.items() if k not in ("tree", "chrt", "taskset", "record", "haltpoll") and not k.startswith("param.")})
+    env.update({k: v for k, v in env_extra.items() if k not in ("tree", "chrt", "taskset", "record", "haltpoll", "transport") and not k.startswith("param.")})
     if tree:
         env["PYTHONPATH"] = tree + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     cmd = [LAUNCH, "--mode", "realtime", "--config", str(config), "--duration", str(duration), "--quiet",
-           "--log-dir", str(logdir), "--domain-id", str(domain_id)] + (["--composed"] if composed else [])
+           "--log-dir", str(logdir), "--domain-id", str(domain_id)] + (["--composed"] if composed else []) \
+        + (["--transport", env_extra["transport"]] if "transport" in env_extra else [])
     if "taskset" in env_extra:
         cmd = ["taskset", "-c", env_extra["taskset"], *cmd]
     if "chrt" in env_extra:  # SCHED_FIFO at this priority, inherited by every process and thread of the run

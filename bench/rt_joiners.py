@@ -41,6 +41,8 @@ from rt_external import Observer, figures, run_once
 
 from dobc_ros.core.config import load_params_file, validate
 from dobc_ros.core.simulate import simulate
+from dobc_ros.launch_table import TRANSPORTS
+from dobc_ros.launcher import transport_env
 from dobc_ros.procs import end_process
 
 MSG_TOOLS = str(Path(sys.executable).parent / "msg-tools")
@@ -178,13 +180,20 @@ def main(argv: list[str] | None = None) -> int:
                     help="run the loop (and the observer) SCHED_FIFO at PRIO, as rt_external's chrt= variant; joiners stay SCHED_OTHER")
     ap.add_argument("--no-baseline", action="store_true", help="only the runs with joiners (the live test)")
     ap.add_argument("--tree", help="another source tree first on PYTHONPATH (as rt_external's tree= variant)")
+    ap.add_argument("--transport", choices=TRANSPORTS, default="default",
+                    help="dobc-launch --transport of the loop's nodes (as rt_external's transport= variant)")
+    ap.add_argument("--joiner-transport", choices=TRANSPORTS, default="default",
+                    help="the joiners' DDS transports (default: Fast DDS's, as a user's ros2 topic echo has)")
     ap.add_argument("--domain-id", type=int, default=213)
     ap.add_argument("--json", type=Path)
     a = ap.parse_args(argv)
-    header(f"rt_joiners: {a.layout} at {a.rate:g} Hz{f', SCHED_FIFO {a.chrt}' if a.chrt else ''}, {a.duration:g} s per run, {a.joins} joins ({a.kinds}), {a.repeats} repeats")
+    header(f"rt_joiners: {a.layout} at {a.rate:g} Hz{f', SCHED_FIFO {a.chrt}' if a.chrt else ''}, {a.duration:g} s per run, {a.joins} joins ({a.kinds}), {a.repeats} repeats, "
+           f"transport {a.transport} (joiners: {a.joiner_transport})")
     obs = Observer(a.domain_id)
     watch = StaleWatch(obs)
-    env_extra = ({"chrt": str(a.chrt)} if a.chrt else {}) | ({"tree": a.tree} if a.tree else {})
+    env_extra = ({"chrt": str(a.chrt)} if a.chrt else {}) | ({"tree": a.tree} if a.tree else {}) \
+        | ({"transport": a.transport} if a.transport != "default" else {})
+    joiner_env = transport_env(ros_env(a.domain_id), a.joiner_transport, network=False)
     every = max(1.0, (a.duration - a.first_join - 1.0) / max(a.joins, 1))
     runs: dict[str, list[dict[str, Any]]] = {"without": [], "with": []}
     try:
@@ -198,7 +207,7 @@ def main(argv: list[str] | None = None) -> int:
                 order = ("without", "with") if rep % 2 == 0 else ("with", "without")
                 for kind in (("with",) if a.no_baseline else order):
                     logdir = Path(tmp) / f"log-{kind}-{rep}"
-                    joiners = Joiners(ros_env(a.domain_id), Path(tmp), a.joins if kind == "with" else 0, a.first_join, every, a.life,
+                    joiners = Joiners(joiner_env, Path(tmp), a.joins if kind == "with" else 0, a.first_join, every, a.life,
                                       tuple(a.kinds))
                     watch.seen.clear()
                     t_start = time.time()

@@ -7,6 +7,7 @@ ROS 2 distro) both call :func:`node_table` (and the launch file
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 NODE_NAMES = ("plant_simulator", "disturbance_observer", "adaptive_fuzzy_controller", "reference_generator")
@@ -16,6 +17,59 @@ DEFAULT_NAMESPACE = "/dobc"
 PLANT = "plant_simulator"
 #: the executable that runs the four nodes in one process (:mod:`dobc_ros.nodes.composed`)
 COMPOSED = "composed"
+#: the nodes' DDS transports: Fast DDS's own (shared memory + UDP), or UDP on 127.0.0.1 only (a shipped profile)
+TRANSPORTS = ("default", "udp-loopback")
+#: the shipped Fast DDS participant profile of ``udp-loopback`` (in ``config/``)
+UDP_LOOPBACK_PROFILE = "fastdds_udp_loopback.xml"
+#: distros whose rmw_fastrtps is on Fast DDS 2 (profiles file variable ``FASTRTPS_DEFAULT_PROFILES_FILE``)
+FAST_DDS_2_DISTROS = ("humble", "iron", "jazzy")
+
+
+def profile_variable(environ: Mapping[str, str]) -> str:
+    """The variable naming a Fast DDS XML profiles file for the ROS 2 in use.
+
+    Fast DDS 2 (Jazzy and older) reads ``FASTRTPS_DEFAULT_PROFILES_FILE`` only; Fast DDS 3 (Kilted on) reads
+    ``FASTDDS_DEFAULT_PROFILES_FILE`` (and the old name with a deprecation warning per participant). The distro is
+    ``ROS_DISTRO`` where a ROS 2 install is sourced, otherwise the installed wheels (``ros-jazzy-*`` names Jazzy's).
+    """
+    distro = environ.get("ROS_DISTRO", "").strip().lower()
+    if not distro:
+        try:
+            from importlib.metadata import PackageNotFoundError, distribution
+            distribution("ros-jazzy-rmw-fastrtps-cpp")
+            distro = "jazzy"
+        except PackageNotFoundError:
+            distro = "kilted"
+    return "FASTRTPS_DEFAULT_PROFILES_FILE" if distro in FAST_DDS_2_DISTROS else "FASTDDS_DEFAULT_PROFILES_FILE"
+
+
+def transport_variables(transport: str, environ: Mapping[str, str]) -> dict[str, str]:
+    """The environment variables a node process gets for ``transport`` on top of ``environ`` (none for ``"default"``).
+
+    ``"udp-loopback"``: the Fast DDS profiles variable (:func:`profile_variable`) names the installed
+    :data:`UDP_LOOPBACK_PROFILE` (one UDPv4 transport allowed on 127.0.0.1 only, no shared memory), and
+    ``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET``, because under ``LOCALHOST`` rmw_fastrtps sets its own transports
+    (shared memory and UDP) and ignores a profile's; the profile's interface allowlist keeps the traffic on this
+    machine. A ``ROS_LOCALHOST_ONLY`` in ``environ`` (deprecated; honoured where set to 1) is set to 0.
+    Why: with shared memory, a participant that joins can stall a node process's deliveries for ~335 ms
+    (docs/PERFORMANCE.md, "The cause, in Fast DDS"; measured without it in "Joiners without shared memory").
+
+    Raises
+    ------
+    ValueError
+        ``transport`` is not one of :data:`TRANSPORTS`.
+    dobc_ros.core.errors.ConfigError
+        The profile is not installed.
+    """
+    if transport not in TRANSPORTS:
+        raise ValueError(f"transport must be one of {', '.join(TRANSPORTS)}, got {transport!r}")
+    if transport == "default":
+        return {}
+    from .configs import shipped_config
+    out = {profile_variable(environ): str(shipped_config(UDP_LOOPBACK_PROFILE)), "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}
+    if "ROS_LOCALHOST_ONLY" in environ:
+        out["ROS_LOCALHOST_ONLY"] = "0"
+    return out
 
 
 @dataclass

@@ -52,7 +52,7 @@ from .configs import DEFAULT_CONFIG, config_or_default
 from .core.config import SCHEMA, load_params_file, validate
 from .core.errors import DobcError
 from .exit_codes import ExitCode
-from .launch_table import DEFAULT_NAMESPACE, node_table
+from .launch_table import DEFAULT_NAMESPACE, TRANSPORTS, node_table, transport_variables
 from .progress import Bar, wanted
 
 #: the largest ROS_DOMAIN_ID the DDS port mapping allows (ROS 2 recommends 0..101)
@@ -71,6 +71,40 @@ def _die_with_parent() -> None:  # pragma: no cover - runs in the child
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
     except OSError:
         pass
+
+
+def transport_env(env: dict[str, str], transport: str, network: bool) -> dict[str, str]:
+    """The DDS variables of the children: ``env`` with discovery kept on localhost unless ``network``.
+
+    ``transport="udp-loopback"`` adds :func:`dobc_ros.launch_table.transport_variables` (the shipped Fast DDS
+    profile: UDP on 127.0.0.1 only, no shared memory; discovery range SUBNET, which the profile's interface
+    allowlist keeps on this machine).
+
+    Raises
+    ------
+    LaunchError
+        An unknown ``transport``; ``udp-loopback`` with ``network`` (they contradict each other) or with an
+        ``RMW_IMPLEMENTATION`` other than rmw_fastrtps_cpp (only Fast DDS reads the profile).
+    """
+    out = dict(env)
+    if transport not in TRANSPORTS:
+        raise LaunchError(f"--transport must be one of {', '.join(TRANSPORTS)}, got {transport!r}")
+    if transport != "default":
+        if network:
+            raise LaunchError(f"--transport {transport} keeps DDS on 127.0.0.1; it contradicts --network")
+        rmw = out.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+        if rmw != "rmw_fastrtps_cpp":
+            raise LaunchError(f"--transport {transport} is a Fast DDS profile; RMW_IMPLEMENTATION is {rmw}")
+        out.update(transport_variables(transport, out))
+        out.pop("ROS_LOCALHOST_ONLY", None)
+    elif not network:
+        out["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    else:
+        # opt out of localhost even where the shell (or CI) exports it; an explicit OFF or SYSTEM_DEFAULT stays
+        if out.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST") == "LOCALHOST":
+            out["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SUBNET"
+        out.pop("ROS_LOCALHOST_ONLY", None)
+    return out
 
 
 class Launch:
@@ -95,12 +129,14 @@ class Launch:
         Run the four nodes in one process (:mod:`dobc_ros.nodes.composed`) instead of one process each.
     managed : bool
         Start the controller and the observer as managed nodes and drive them to ``active`` (module docstring).
+    transport : {"default", "udp-loopback"}
+        The children's DDS transports (:func:`transport_env`).
     """
 
     def __init__(self, config: str, mode: str, duration: float, record: str | None = None,
                  domain_id: int | None = None, network: bool = False, respawn: bool = False,
                  namespace: str = DEFAULT_NAMESPACE, logdir: str | None = None, composed: bool = False,
-                 external_plant: bool = False, managed: bool = False) -> None:
+                 external_plant: bool = False, managed: bool = False, transport: str = "default") -> None:
         if composed and external_plant:
             raise LaunchError("--composed and --external-plant exclude each other: the composed process runs the plant")
         self.config = str(Path(config).resolve())
@@ -112,14 +148,7 @@ class Launch:
         #: the process whose exit ends the run: the plant's, or the one process of all four
         self.plant: str | None = None if external_plant else COMPOSED if composed else "plant_simulator"
         self.namespace = namespace
-        self.env = dict(os.environ)
-        if not network:
-            self.env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-        else:
-            # opt out of localhost even where the shell (or CI) exports it; an explicit OFF or SYSTEM_DEFAULT stays
-            if self.env.get("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST") == "LOCALHOST":
-                self.env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "SUBNET"
-            self.env.pop("ROS_LOCALHOST_ONLY", None)
+        self.env = transport_env(dict(os.environ), transport, network)
         if domain_id is not None:
             if not 0 <= domain_id <= MAX_DOMAIN_ID:
                 raise LaunchError(f"--domain-id must be in 0..{MAX_DOMAIN_ID}, got {domain_id}")
@@ -277,7 +306,8 @@ class ClockProgress:
         from rclpy.signals import SignalHandlerOptions
         from rosgraph_msgs.msg import Clock  # type: ignore[import-untyped]
 
-        for var in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY"):
+        for var in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE", "ROS_LOCALHOST_ONLY", "FASTDDS_DEFAULT_PROFILES_FILE",
+                    "FASTRTPS_DEFAULT_PROFILES_FILE"):
             if var in env:
                 os.environ[var] = env[var]
             else:
@@ -338,7 +368,7 @@ def _post(cmd: list[str], env: dict[str, str]) -> None:
 def command(config: str | None, mode: str, duration: float, record: str | None = None, plots: str | None = None,
             csv: str | None = None, domain_id: int | None = None, network: bool = False, respawn: bool = False,
             timeout: float | None = None, logdir: str | None = None, composed: bool = False, quiet: bool = False,
-            external_plant: bool = False, managed: bool = False) -> int:
+            external_plant: bool = False, managed: bool = False, transport: str = "default") -> int:
     """Run the node suite (``config`` None: the default scenario); print errors as one line; return the exit code."""
     try:
         if not duration > 0:
@@ -350,7 +380,7 @@ def command(config: str | None, mode: str, duration: float, record: str | None =
             tmp = tempfile.mkdtemp(prefix="dobc-bag-")
             record = str(Path(tmp) / "bag")
         launch = Launch(config, mode, duration, record, domain_id, network, respawn, logdir=logdir, composed=composed,
-                        external_plant=external_plant, managed=managed)
+                        external_plant=external_plant, managed=managed, transport=transport)
         limit = timeout if timeout is not None else 60.0 + (30.0 if mode == "lockstep" else 2.0) * duration
         code: int = ExitCode.INTERRUPTED
 
@@ -405,6 +435,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--csv", metavar="FILE", help="after the run, export the bag to dobc-sim's CSV columns")
     p.add_argument("--domain-id", type=_domain_id, help=f"ROS_DOMAIN_ID for the nodes, 0..{MAX_DOMAIN_ID} (default: inherited)")
     p.add_argument("--network", action="store_true", help="allow DDS discovery beyond localhost (default: localhost only)")
+    p.add_argument("--transport", choices=TRANSPORTS, default="default",
+                   help="DDS transports of the nodes: Fast DDS's default (shared memory + UDP), or udp-loopback (UDP on "
+                        "127.0.0.1 only, no shared memory: a joining participant cannot stall a node; docs/PERFORMANCE.md)")
     p.add_argument("--respawn", action="store_true", help="restart a node that dies instead of ending the run")
     p.add_argument("--timeout", type=float, help="wall-clock limit [s] (default 60 + 30 x duration in lockstep)")
     p.add_argument("--log-dir", help="write each node's output to DIR/<node>.log")
@@ -423,7 +456,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Console entry point."""
     a = parser().parse_args(argv)
     return command(a.config, a.mode, a.duration, a.record, a.plots, a.csv, a.domain_id, a.network, a.respawn,
-                   a.timeout, a.log_dir, a.composed, a.quiet, a.external_plant, a.managed)
+                   a.timeout, a.log_dir, a.composed, a.quiet, a.external_plant, a.managed, a.transport)
 
 
 if __name__ == "__main__":

@@ -5,6 +5,7 @@
     ros2 launch dobc_ros dobc.launch.py composed:=true                # the four nodes in one process
     ros2 launch dobc_ros dobc.launch.py external_plant:=true          # every node but the plant simulator
     ros2 launch dobc_ros dobc.launch.py managed:=true                 # controller and observer as lifecycle nodes
+    ros2 launch dobc_ros dobc.launch.py transport:=udp-loopback       # no shared memory (see below)
     ros2 launch dobc_ros dobc.launch.py --show-args                   # every argument, documented
 
 It runs what ``dobc-launch`` runs: the processes, nodes and launcher
@@ -29,6 +30,11 @@ the launch emits ``configure`` for each and ``activate`` once it has reached ``i
 configure by hand is left alone). ``autostart:=false`` leaves them unconfigured for ``ros2 lifecycle set``. With
 ``composed:=true`` the nodes are managed but not driven (a ``LifecycleNode`` action names one node; its process
 holds four): drive them with ``ros2 lifecycle set``; ``autostart:=true`` is then refused.
+
+``transport:=udp-loopback`` gives every node process the variables of
+:func:`dobc_ros.launch_table.transport_variables` (the shipped Fast DDS profile ``fastdds_udp_loopback.xml``: UDP on
+127.0.0.1 only, no shared memory, so that a tool joining the graph cannot stall a node; docs/PERFORMANCE.md), as
+``dobc-launch --transport udp-loopback`` does.
 """
 
 import contextlib
@@ -50,7 +56,7 @@ from lifecycle_msgs.msg import Transition
 from dobc_ros.configs import DEFAULT_CONFIG
 from dobc_ros.core.config import SCHEMA
 from dobc_ros.exit_codes import ExitCode
-from dobc_ros.launch_table import DEFAULT_NAMESPACE, PACKAGE, parameter_overrides, processes
+from dobc_ros.launch_table import DEFAULT_NAMESPACE, PACKAGE, TRANSPORTS, parameter_overrides, processes, transport_variables
 
 
 class RunFailed(RuntimeError):
@@ -101,6 +107,10 @@ def _processes(context, *args, **kwargs):
     except ValueError as exc:
         raise RunFailed(str(exc)) from None
     managed, autostart = _flag(context, "managed"), _flag(context, "autostart")
+    try:
+        env = transport_variables(LaunchConfiguration("transport").perform(context), os.environ)
+    except ValueError as exc:
+        raise RunFailed(str(exc)) from None
     if managed and autostart and len(table) == 1 and len(table[0].nodes) > 1:
         raise RunFailed("autostart:=true drives one-node processes: with composed:=true give autostart:=false and "
                         "drive the managed nodes with ros2 lifecycle set")
@@ -116,7 +126,8 @@ def _processes(context, *args, **kwargs):
         name = {"name": proc.nodes[0].name} if len(proc.nodes) == 1 else {}
         lifecycle = bool(name) and proc.nodes[0].parameters.get("managed") is True
         node = (LifecycleNode if lifecycle else Node)(package=PACKAGE, executable=proc.executable, namespace=namespace,
-                                                      output="screen", parameters=[config, overrides], **name)
+                                                      output="screen", parameters=[config, overrides],
+                                                      **name, **({"additional_env": env} if env else {}))
         actions += [node, RegisterEventHandler(OnProcessExit(target_action=node,
                                                              on_exit=_on_exit(proc.executable, proc.ends_run)))]
         if lifecycle and autostart:
@@ -160,5 +171,8 @@ def generate_launch_description():
                               description="with managed:=true: configure the managed nodes, then activate them once "
                                           "inactive; false leaves them unconfigured for ros2 lifecycle set"),
         DeclareLaunchArgument("namespace", default_value=DEFAULT_NAMESPACE, description="namespace of the nodes"),
+        DeclareLaunchArgument("transport", default_value="default", choices=list(TRANSPORTS),
+                              description="DDS transports of the nodes: Fast DDS's default (shared memory + UDP), or "
+                                          "udp-loopback (UDP on 127.0.0.1 only: a joining tool cannot stall a node)"),
         OpaqueFunction(function=_processes),
     ])

@@ -455,7 +455,7 @@ def test_launcher_without_respawn_exits_4_and_sigkilled_launcher_leaves_no_orpha
 
 
 def test_launcher_exposure_flags(tmp_path, monkeypatch):
-    from dobc_ros.launcher import Launch, main
+    from dobc_ros.launcher import Launch, LaunchError, main
 
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")  # as CI exports it
     cfg = str(rt_config(tmp_path))
@@ -464,6 +464,22 @@ def test_launcher_exposure_flags(tmp_path, monkeypatch):
     monkeypatch.delenv("ROS_AUTOMATIC_DISCOVERY_RANGE")
     assert Launch(cfg, "realtime", 1.0).env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
     assert Launch(cfg, "realtime", 1.0, domain_id=42).env["ROS_DOMAIN_ID"] == "42"
+    # --transport udp-loopback: the shipped profile, discovery SUBNET (the profile keeps it on 127.0.0.1)
+    from dobc_ros.launch_table import profile_variable
+
+    monkeypatch.setenv("ROS_LOCALHOST_ONLY", "1")  # deprecated, and honoured by Jazzy's rcl: the launcher drops it
+    env = Launch(cfg, "realtime", 1.0, transport="udp-loopback").env
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET" and "ROS_LOCALHOST_ONLY" not in env
+    monkeypatch.delenv("ROS_LOCALHOST_ONLY")
+    profile = Path(env[profile_variable(env)])
+    assert profile.name == "fastdds_udp_loopback.xml" and "<address>127.0.0.1</address>" in profile.read_text()
+    for bad, why in ((dict(network=True), "contradicts --network"), (dict(transport="shm"), "must be one of")):
+        with pytest.raises(LaunchError, match=why):
+            Launch(cfg, "realtime", 1.0, **({"transport": "udp-loopback"} | bad))
+    monkeypatch.setenv("RMW_IMPLEMENTATION", "rmw_cyclonedds_cpp")
+    with pytest.raises(LaunchError, match="is a Fast DDS profile"):
+        Launch(cfg, "realtime", 1.0, transport="udp-loopback")
+    monkeypatch.delenv("RMW_IMPLEMENTATION")
     r = subprocess.run([sys.executable, "-m", "dobc_ros.launcher", "--config", cfg, "--domain-id", "300"],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "must be in 0..232" in r.stderr

@@ -25,7 +25,7 @@ from dobc_ros.launch_table import NODE_NAMES, PLANT, node_table
 
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCH_FILE = ROOT / "launch" / "dobc.launch.py"
-ARGUMENTS = {"config", "mode", "duration", "composed", "external_plant", "managed", "autostart", "namespace"}
+ARGUMENTS = {"config", "mode", "duration", "composed", "external_plant", "managed", "autostart", "namespace", "transport"}
 MANAGED = ("disturbance_observer", "adaptive_fuzzy_controller")
 
 
@@ -209,8 +209,48 @@ def test_external_plant_starts_every_node_but_the_plant(monkeypatch):
     assert all(p["ros__parameters"]["use_sim_time"] for p in _overrides(nodes[0]).values())
 
 
+@pytest.mark.parametrize("composed", ["false", "true"])
+def test_udp_loopback_gives_every_process_the_launchers_transport_variables(monkeypatch, composed):
+    from dobc_ros.launch_table import profile_variable, transport_variables
+
+    monkeypatch.setenv("ROS_LOCALHOST_ONLY", "1")  # a deprecated export Jazzy would still honour: turned off
+    _, _, actions, declared = _run(monkeypatch, transport="udp-loopback", composed=composed)
+    nodes, _ = _nodes_and_handlers(actions)
+    want = transport_variables("udp-loopback", {"ROS_LOCALHOST_ONLY": "1"})
+    assert nodes and all(n.kwargs["additional_env"] == want for n in nodes)
+    assert want["ROS_LOCALHOST_ONLY"] == "0" and want["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET"
+    assert Path(want[profile_variable({})]).is_file()
+    # the default leaves the processes' environment alone (the user's shell decides, as ros2 launch does)
+    assert declared["transport"] == "default"
+    nodes, _ = _nodes_and_handlers(_run(monkeypatch, composed=composed)[2])
+    assert all("additional_env" not in n.kwargs for n in nodes)
+
+
+def test_the_profile_variable_follows_the_fast_dds_of_the_distro():
+    import importlib.metadata
+
+    from dobc_ros.launch_table import profile_variable, transport_variables
+
+    assert profile_variable({"ROS_DISTRO": "jazzy"}) == "FASTRTPS_DEFAULT_PROFILES_FILE"  # Fast DDS 2.14
+    assert profile_variable({"ROS_DISTRO": "humble"}) == "FASTRTPS_DEFAULT_PROFILES_FILE"
+    assert profile_variable({"ROS_DISTRO": "kilted"}) == "FASTDDS_DEFAULT_PROFILES_FILE"  # Fast DDS 3
+    assert profile_variable({"ROS_DISTRO": "rolling"}) == "FASTDDS_DEFAULT_PROFILES_FILE"
+    try:  # without ROS_DISTRO (pip wheels): the installed wheels decide
+        importlib.metadata.distribution("ros-jazzy-rmw-fastrtps-cpp")
+        wheels = "FASTRTPS_DEFAULT_PROFILES_FILE"
+    except importlib.metadata.PackageNotFoundError:
+        wheels = "FASTDDS_DEFAULT_PROFILES_FILE"
+    assert profile_variable({}) == wheels
+    assert set(transport_variables("udp-loopback", {"ROS_DISTRO": "jazzy"})) == {"FASTRTPS_DEFAULT_PROFILES_FILE",
+                                                                                 "ROS_AUTOMATIC_DISCOVERY_RANGE"}
+    assert transport_variables("default", {"ROS_LOCALHOST_ONLY": "1"}) == {}
+    with pytest.raises(ValueError, match="must be one of"):
+        transport_variables("shm", {})
+
+
 @pytest.mark.parametrize("bad", [{"composed": "true", "external_plant": "true"}, {"composed": "yes"},
-                                 {"duration": "five"}, {"managed": "1"}, {"managed": "true", "autostart": "maybe"}])
+                                 {"duration": "five"}, {"managed": "1"}, {"managed": "true", "autostart": "maybe"},
+                                 {"transport": "shm"}])
 def test_bad_arguments_end_the_launch_with_an_error(monkeypatch, bad):
     with pytest.raises(RuntimeError):
         _run(monkeypatch, **bad)
