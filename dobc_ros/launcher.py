@@ -23,6 +23,10 @@ run there). No child outlives the launcher:
 children are ended by PID, and on Linux they also get SIGTERM if the launcher
 itself is killed (PR_SET_PDEATHSIG).
 
+``--transport udp-loopback`` runs every child on the shipped Fast DDS profile without shared memory (UDP on
+127.0.0.1 only; :func:`transport_env`): with one process per node, a tool joining the graph then stalls the
+nodes far less often (docs/PERFORMANCE.md, "Joiners without shared memory").
+
 ``--managed`` starts the controller and the observer as managed (lifecycle) nodes
 (``managed: true``, :mod:`dobc_ros.ros.lifecycle`) and drives them itself: it
 starts them (and the reference generator), triggers ``configure`` on both, then
@@ -437,7 +441,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--network", action="store_true", help="allow DDS discovery beyond localhost (default: localhost only)")
     p.add_argument("--transport", choices=TRANSPORTS, default="default",
                    help="DDS transports of the nodes: Fast DDS's default (shared memory + UDP), or udp-loopback (UDP on "
-                        "127.0.0.1 only, no shared memory: a joining participant cannot stall a node; docs/PERFORMANCE.md)")
+                        "127.0.0.1 only, no shared memory: a tool joining the graph stalls the nodes far less often; "
+                        "docs/PERFORMANCE.md)")
     p.add_argument("--respawn", action="store_true", help="restart a node that dies instead of ending the run")
     p.add_argument("--timeout", type=float, help="wall-clock limit [s] (default 60 + 30 x duration in lockstep)")
     p.add_argument("--log-dir", help="write each node's output to DIR/<node>.log")

@@ -33,7 +33,8 @@ holds four): drive them with ``ros2 lifecycle set``; ``autostart:=true`` is then
 
 ``transport:=udp-loopback`` gives every node process the variables of
 :func:`dobc_ros.launch_table.transport_variables` (the shipped Fast DDS profile ``fastdds_udp_loopback.xml``: UDP on
-127.0.0.1 only, no shared memory, so that a tool joining the graph cannot stall a node; docs/PERFORMANCE.md), as
+127.0.0.1 only, no shared memory, so that a tool joining the graph stalls the nodes far less often;
+docs/PERFORMANCE.md), as
 ``dobc-launch --transport udp-loopback`` does.
 """
 
@@ -173,6 +174,6 @@ def generate_launch_description():
         DeclareLaunchArgument("namespace", default_value=DEFAULT_NAMESPACE, description="namespace of the nodes"),
         DeclareLaunchArgument("transport", default_value="default", choices=list(TRANSPORTS),
                               description="DDS transports of the nodes: Fast DDS's default (shared memory + UDP), or "
-                                          "udp-loopback (UDP on 127.0.0.1 only: a joining tool cannot stall a node)"),
+                                          "udp-loopback (UDP on 127.0.0.1 only: joining tools stall the nodes far less often)"),
         OpaqueFunction(function=_processes),
     ])

@@ -66,10 +66,15 @@ def test_rt_external_smoke(tmp_path):
 
 
 @pytest.mark.timeout(300)
-def test_rt_joiners_smoke():
+def test_rt_joiners_smoke(tmp_path):
+    """rt_joiners with the nodes on the udp-loopback transport, then rt_joiners_table on its JSON."""
     out = _run("rt_joiners.py", "--rate", "100", "--duration", "6", "--joins", "1", "--first-join", "2", "--life", "2",
-               "--repeats", "1", "--domain-id", DOMAIN)
+               "--repeats", "1", "--transport", "udp-loopback", "--domain-id", DOMAIN, "--json", str(tmp_path / "j.json"))
     assert "| without |" in out and "| with |" in out and "extra missed ticks" in out, out
+    assert "transport udp-loopback (joiners: default)" in out, out
+    p = subprocess.run([sys.executable, str(BENCH / "rt_joiners_table.py"), str(tmp_path / "j.json")], cwd=ROOT,
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0 and "| udp-loopback | without | 1 (" in p.stdout and "| udp-loopback | with | 1 (" in p.stdout, p.stdout + p.stderr
 
 
 def test_core_parts_smoke():

@@ -17,7 +17,10 @@ reasons, not the joins'. Whether joins add trips is the bench's comparison with 
 
 Not tested here, because the goal is not met there: one process per node. With joiners, graph changes still
 stall that layout for more than 5 periods now and then, and one of the runs diverged (measured with
-bench/rt_joiners.py, docs/PERFORMANCE.md "Real time at the paper's rate", raw output in bench/results/).
+bench/rt_joiners.py, docs/PERFORMANCE.md "Real time at the paper's rate", raw output in bench/results/). With
+``--transport udp-loopback`` (no shared memory) the stalls became rare (2 trips in 8 runs at 500 Hz) but not
+absent, and a run without them is not something a CI test on a shared host can require; test_transport_live.py
+checks that the transport is applied and leaves the loop unchanged.
 The goal's < 0.5 percentage points of extra missed ticks is the bench's to assert (``--max-extra-miss 0.5``).
 """
 
