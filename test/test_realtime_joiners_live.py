@@ -58,5 +58,6 @@ def test_joiners_at_200_hz_composed(tmp_path):
     assert joined["code"] == 0, p.stdout[-2000:]
     assert joined["rms_ratio"] < 1.5, joined["rms_ratio"]
     assert joined["ticks_seen"] > 0.9 and joined["answered"] > 0.9, (joined["ticks_seen"], joined["answered"])
-    assert joined["stale"] == [], joined["stale"]
+    # on failure: when the input went stale against the joins' start times, and the run's trips (docs/RELIABILITY.md, "Open")
+    assert joined["stale"] == [], (joined["stale"], joined["joins"], joined["trips"], p.stdout[-1500:])
     print("watchdog trips with joiners (not asserted, see the module docstring):", joined["trips"])
