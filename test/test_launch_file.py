@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import ast
 import importlib.util
+import os
 import shutil
 import subprocess
 import sys
@@ -386,12 +387,19 @@ def test_real_launch_api_loads_the_description(tmp_path, monkeypatch):
     context = LaunchContext()
     context.launch_configurations.update({"config": "/tmp/x.yaml", "mode": "lockstep", "duration": "1",
                                           "composed": "false", "external_plant": "false", "managed": "false",
-                                          "autostart": "true", "namespace": "/dobc"})
+                                          "autostart": "true", "namespace": "/dobc", "transport": "udp-loopback"})
     (opaque,) = [e for e in description.entities if type(e).__name__ == "OpaqueFunction"]
     actions = opaque.execute(context)
     nodes = [a for a in actions if type(a).__name__ == "Node"]
     assert [n.node_executable for n in nodes] == list(NODE_NAMES)
     assert sum(type(a).__name__ == "RegisterEventHandler" for a in actions) == len(nodes) + 1
+    # the transport's variables reach the real Node actions (launch's ExecuteProcess additional_env)
+    from dobc_ros.launch_table import transport_variables
+
+    want = transport_variables("udp-loopback", os.environ)
+    for n in nodes:
+        got = {"".join(s.perform(context) for s in k): "".join(s.perform(context) for s in v) for k, v in n.additional_env}
+        assert got == want, got
 
 
 @pytest.mark.live
