@@ -32,7 +32,7 @@ tree first on PYTHONPATH, e.g. a ``git archive`` of an earlier commit; ``chrt=PR
 ``chrt -f PRIO``, SCHED_FIFO, inherited by every node process and thread; ``taskset=CPUS`` under ``taskset -c``;
 ``haltpoll=NS`` sets the guest's halt-polling limit (cpuidle-haltpoll, a KVM guest, root) for the run and
 restores it after; ``param.NAME=YAML`` sets a parameter in the config copy; ``record=1`` records a bag, as
-``--record``, for that variant;
+``--record``, for that variant; ``transport=udp-loopback`` passes ``--transport udp-loopback`` to dobc-launch;
 any other KEY=VAL is an environment variable): variants are interleaved per repeat.
 
 Usage::
