@@ -31,21 +31,19 @@ def _mmm(vals: list[float]) -> str:
     return " / ".join(f"{v:.2f}" for v in (min(vals), statistics.median(vals), max(vals)))
 
 
-def rows(paths: list[Path]) -> dict[tuple[str, str], list[dict[str, Any]]]:
-    """The runs of every file, keyed by (transport, "without" | "with"), in the order of ``paths``."""
+def rows(files: list[dict[str, Any]]) -> dict[tuple[str, str], list[dict[str, Any]]]:
+    """The runs of every file's data, keyed by (transport, "without" | "with"), in the order of ``files``."""
     out: dict[tuple[str, str], list[dict[str, Any]]] = {}
-    for path in paths:
-        data = json.loads(path.read_text())
+    for data in files:
         for kind, runs in data["runs"].items():
             out.setdefault((_transport(data["argv"]), kind), []).extend(runs)
     return out
 
 
-def extra_missed(paths: list[Path]) -> dict[str, list[float]]:
+def extra_missed(files: list[dict[str, Any]]) -> dict[str, list[float]]:
     """Per transport, per file that has both kinds: ticks seen without minus with joiners [percentage points]."""
     out: dict[str, list[float]] = {}
-    for path in paths:
-        data = json.loads(path.read_text())
+    for data in files:
         for w, j in zip(data["runs"].get("without", []), data["runs"].get("with", [])):
             out.setdefault(_transport(data["argv"]), []).append(100.0 * (w["ticks_seen"] - j["ticks_seen"]))
     return out
@@ -55,10 +53,11 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("json", nargs="+", type=Path)
     a = ap.parse_args(argv)
+    files = [json.loads(path.read_text()) for path in a.json]
     print("| transport | joiners | runs (exit 0) | ticks seen [%] min / med / max | answered [%] | p50 / p99 [ms] med | "
           "watchdog trips per run | stale_since per run | joiners that received | load min / max |")
     print("|---|---|---|---|---|---|---|---|---|---|")
-    for (transport, kind), runs in sorted(rows(a.json).items(), key=lambda kv: (kv[0][0], kv[0][1] != "without")):
+    for (transport, kind), runs in sorted(rows(files).items(), key=lambda kv: (kv[0][0], kv[0][1] != "without")):
         loads = [x for r in runs for x in r["load"]]
         received = [f"{sum(r['joiner_received'])}/{len(r['joiner_received'])}" for r in runs] if kind == "with" else "-"
         print(f"| {transport} | {kind} | {len(runs)} ({sum(r['code'] == 0 for r in runs)}) | "
@@ -66,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{statistics.median(r['latency_ms']['p50'] for r in runs):.3f} / "
               f"{statistics.median(r['latency_ms']['p99'] for r in runs):.3f} | {[len(r['trips']) for r in runs]} | "
               f"{[len(r['stale']) for r in runs]} | {received} | {min(loads):.1f} / {max(loads):.1f} |")
-    for transport, extra in sorted(extra_missed(a.json).items()):
+    for transport, extra in sorted(extra_missed(files).items()):
         print(f"\n{transport}: extra missed ticks with joiners (without - with, per round) [pp]: "
               f"{[round(x, 3) for x in extra]}, median {statistics.median(extra):.3f}")
     return 0

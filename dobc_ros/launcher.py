@@ -91,16 +91,18 @@ def transport_env(env: dict[str, str], transport: str, network: bool) -> dict[st
         ``RMW_IMPLEMENTATION`` other than rmw_fastrtps_cpp (only Fast DDS reads the profile).
     """
     out = dict(env)
-    if transport not in TRANSPORTS:
-        raise LaunchError(f"--transport must be one of {', '.join(TRANSPORTS)}, got {transport!r}")
-    if transport != "default":
+    try:
+        extra = transport_variables(transport, out)  # validates transport (launch_table.TRANSPORTS)
+    except ValueError as exc:
+        raise LaunchError(f"--{exc}") from None
+    if extra:
         if network:
             raise LaunchError(f"--transport {transport} keeps DDS on 127.0.0.1; it contradicts --network")
         rmw = out.get("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
         if rmw != "rmw_fastrtps_cpp":
             raise LaunchError(f"--transport {transport} is a Fast DDS profile; RMW_IMPLEMENTATION is {rmw}")
-        out.update(transport_variables(transport, out))
-        out.pop("ROS_LOCALHOST_ONLY", None)
+        out.update(extra)
+        out.pop("ROS_LOCALHOST_ONLY", None)  # dropped rather than 0: Jazzy's rcl warns of it in every process
     elif not network:
         out["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     else:
