@@ -6,7 +6,14 @@ Pure numpy (and casadi for the symbolic basis, skipped without it); tolerances s
 import numpy as np
 import pytest
 
-from dobc_ros.analysis.learned import RecursiveLeastSquares, feature_count, polynomial_features, quadratic_features
+from dobc_ros.analysis.learned import (
+    RecursiveLeastSquares,
+    feature_count,
+    polynomial_features,
+    quadratic_features,
+    replayed_fit,
+    replayed_fit_from_csv,
+)
 
 RNG = np.random.default_rng(16)
 
@@ -91,3 +98,42 @@ def test_the_learned_plan_model_is_the_estimate_at_the_measured_state_and_varies
     assert np.max(np.abs(expected - dhat)) > 1e-3
     held = planning_model(RecedingSettings(model="nominal"), f_known, n, m, x, dhat, None)
     assert np.max(np.abs(np.asarray(held(away, u, 0.0)).ravel()[2:] - dhat)) < 1e-12
+
+
+def test_a_replayed_log_gives_the_model_behind_it_and_skips_rows_that_are_not_finite():
+    # a log of 300 rows (20 ms apart) whose estimates are Theta^T psi(x) exactly, with a diverged tail of nan:
+    # the replay (memory 1e6 s: forgetting 1 - 2e-8) must give Theta back (ridge 1/p0 = 1e-6: 1e-6), and the nan
+    # rows must not reach the fit (with them it would be nan)
+    theta = RNG.normal(size=(feature_count(4), 2))
+    states = RNG.normal(size=(300, 4))
+    estimates = np.array([quadratic_features(x) @ theta for x in states])
+    states[-5:] = np.nan
+    fit = replayed_fit(states, estimates, 0.02, 1e6, p0=1e6)
+    assert np.max(np.abs(fit.theta - theta)) < 1e-6
+    assert fit.forgetting == 1.0 - 0.02 / 1e6
+    with pytest.raises(ValueError, match="as many states as estimates"):
+        replayed_fit(states, estimates[:-1], 0.02, 10.0)
+    with pytest.raises(ValueError, match="spacing < memory"):
+        replayed_fit(states, estimates, 20.0, 10.0)
+
+
+def test_a_run_csv_is_replayed_with_its_states_and_estimates_in_the_order_of_the_fit(tmp_path):
+    # a CSV in dobc-sim's columns with others (yd, e, u) beside them: its fit must be the array replay's exactly
+    # (same updates in the same order: 0 difference), and so must the fit of the same CSV with its columns in
+    # another order (taken by name, not by position); the states' order matters (swapped: > 1e-3 off)
+    from dobc_ros.core.labels import state_labels, vector_labels
+    from dobc_ros.core.records import write_csv
+
+    t = np.arange(200) * 0.02
+    states, estimates = RNG.normal(size=(200, 4)), RNG.normal(size=(200, 2))
+    cols = ["t", *state_labels(2, 2), *vector_labels("yd", 2), *vector_labels("e", 2), *vector_labels("u", 2),
+            *vector_labels("dhat", 2)]
+    rows = np.column_stack([t, states, RNG.normal(size=(200, 6)), estimates])
+    direct = replayed_fit(states, estimates, 0.02, 10.0)
+    order = [0, 12, 11, 4, 3, 2, 1, *range(5, 11)]
+    for name, c, r in (("run.csv", cols, rows), ("shuffled.csv", [cols[i] for i in order], rows[:, order])):
+        write_csv(tmp_path / name, c, r)
+        from_csv = replayed_fit_from_csv(tmp_path / name, 10.0)
+        assert np.max(np.abs(from_csv.theta - direct.theta)) == 0.0 and from_csv.forgetting == direct.forgetting
+    swapped = replayed_fit(states[:, [1, 0, 2, 3]], estimates, 0.02, 10.0)
+    assert np.max(np.abs(swapped.theta - direct.theta)) > 1e-3

@@ -84,3 +84,27 @@ def test_without_dF_and_d_the_first_segment_is_the_full_horizon_optimum():
     first = run.first_plan.U[0]
     assert np.allclose(run.u[0], first)
     assert np.all(np.abs(first - full.U[0]) < 2e-4 * (upper - lower))
+
+
+def test_a_run_can_start_from_an_earlier_fit_and_leaves_it_untouched():
+    # model "learned" with initial_fit: the first plan's model moves with the state as the given Theta says, so
+    # the first plan differs from the one of a fit from Theta = 0 (by more than 1e-3 in some input); the fit
+    # passed in is copied (its Theta unchanged to the bit after the run); another model, or a Theta of another
+    # shape, is refused
+    from dobc_ros.analysis.learned import RecursiveLeastSquares, feature_count
+    from dobc_ros.core.errors import ConfigError
+
+    values = values_of()
+    lower, upper = band(values)
+    prior = RecursiveLeastSquares(feature_count(4), 2, forgetting=0.99)
+    prior.theta = 0.5 * np.random.default_rng(3).normal(size=prior.theta.shape)
+    before = prior.theta.copy()
+    st = RecedingSettings(horizon=6, model="learned")
+    fresh = run_receding(values, lower, upper, 0.05, st)
+    started = run_receding(values, lower, upper, 0.05, st, initial_fit=prior)
+    assert np.array_equal(prior.theta, before) and prior.forgetting == 0.99
+    assert np.max(np.abs(started.first_plan.U - fresh.first_plan.U)) > 1e-3
+    with pytest.raises(ConfigError, match="initial_fit"):
+        run_receding(values, lower, upper, 0.05, RecedingSettings(horizon=6, model="nominal"), initial_fit=prior)
+    with pytest.raises(ConfigError, match="initial_fit"):
+        run_receding(values, lower, upper, 0.05, st, initial_fit=RecursiveLeastSquares(3, 2, 0.99))

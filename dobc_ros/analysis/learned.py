@@ -25,10 +25,14 @@ from __future__ import annotations
 
 import itertools
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from ..core.labels import state_labels, vector_labels
+from ..core.records import columns_of, read_csv
 
 Array = NDArray[np.float64]
 
@@ -116,3 +120,53 @@ class RecursiveLeastSquares:
     def predict(self, psi: Array) -> Array:
         """``Theta^T psi``, shape (outputs,)."""
         return np.asarray(psi, dtype=float) @ self.theta
+
+
+def replayed_fit(states: Array, estimates: Array, spacing: float, memory: float, degree: int = 2,
+                 p0: float = 100.0) -> RecursiveLeastSquares:
+    """The fit after the pairs ``(x, Dhat)`` of an earlier run's log: an identification run, replayed.
+
+    What a controller that has run the task once before can start from: the same recursive least squares as in
+    the run (same basis, same memory in seconds), fed the logged pairs in their order, one update per row.
+
+    Parameters
+    ----------
+    states : ndarray, shape (K, n*m)
+        Measured states of the log.
+    estimates : ndarray, shape (K, m)
+        The observer's ``Dhat`` at those states (its log, not the true ``dF + d``).
+    spacing : float
+        Time between two rows [s]; the forgetting per row is ``1 - spacing / memory``.
+    memory : float
+        Memory of the fit [s] (``RecedingSettings.learn_memory``).
+    degree : int
+        Highest degree of the monomials of ``psi``.
+    p0 : float
+        Initial covariance, as :class:`RecursiveLeastSquares`.
+
+    Returns
+    -------
+    RecursiveLeastSquares
+        Its ``forgetting`` is the replay's; a run that continues the fit at another spacing sets its own.
+    """
+    states, estimates = np.atleast_2d(np.asarray(states, dtype=float)), np.atleast_2d(np.asarray(estimates, dtype=float))
+    if states.shape[0] != estimates.shape[0] or not states.shape[0]:
+        raise ValueError(f"need as many states as estimates (> 0), got {states.shape[0]} and {estimates.shape[0]}")
+    if not 0.0 < spacing < memory:
+        raise ValueError(f"need 0 < spacing < memory, got {spacing} and {memory}")
+    fit = RecursiveLeastSquares(feature_count(states.shape[1], degree), estimates.shape[1], 1.0 - spacing / memory, p0)
+    for x, dhat in zip(states, estimates):
+        if np.all(np.isfinite(x)) and np.all(np.isfinite(dhat)):
+            fit.update(polynomial_features(x, degree), dhat)
+    return fit
+
+
+def replayed_fit_from_csv(path: str | Path, memory: float, degree: int = 2) -> RecursiveLeastSquares:
+    """:func:`replayed_fit` of a run's CSV (dobc-sim's columns ``t``, ``x<i>_<j>``, ``dhat_<j>``; e.g. a case of
+    docs/ablations/beyond/receding/run.py), its rows' spacing taken from ``t`` (the median step)."""
+    columns, data = read_csv(path)
+    m = columns_of(columns, data, "dhat").shape[1]
+    n = sum(1 for c in columns if c.startswith("x") and c[1:].replace("_", "").isdigit()) // max(m, 1)
+    states = data[:, [columns.index(c) for c in state_labels(n, m)]]  # by name, in the state's order
+    estimates = data[:, [columns.index(c) for c in vector_labels("dhat", m)]]
+    return replayed_fit(states, estimates, float(np.median(np.diff(data[:, 0]))), memory, degree)

@@ -40,6 +40,7 @@ controller with preview get to the bound", not "what should run on a robot".
 
 from __future__ import annotations
 
+import copy
 import time
 from collections import Counter
 from collections.abc import Callable, Mapping
@@ -236,7 +237,8 @@ def _shifted(sol: Solution, r: int) -> tuple[Array, Array]:
 
 def run_receding(values: Mapping[str, Any], lower: Array, upper: Array, duration: float,
                  settings: RecedingSettings | None = None, t_start: float = 0.0, x_start: Array | None = None,
-                 progress: Callable[[str], None] | None = None) -> RecedingRun:
+                 progress: Callable[[str], None] | None = None,
+                 initial_fit: RecursiveLeastSquares | None = None) -> RecedingRun:
     """Simulate the receding-horizon controller on the true plant of ``values``.
 
     Parameters
@@ -256,6 +258,10 @@ def run_receding(values: Mapping[str, Any], lower: Array, upper: Array, duration
         State at ``t_start`` (default ``initial_state``).
     progress : callable, optional
         Called with a line about every 50 solves.
+    initial_fit : RecursiveLeastSquares, optional
+        ``model="learned"``: start the fit from this one (a copy; e.g.
+        :func:`dobc_ros.analysis.learned.replayed_fit` of an earlier run's log) instead of from ``Theta = 0``;
+        it continues with the run's own forgetting.
 
     Returns
     -------
@@ -271,8 +277,15 @@ def run_receding(values: Mapping[str, Any], lower: Array, upper: Array, duration
     known = plant if st.model == "true" else nominal_plant(values)
     f_known = checked_dynamics(known, x)
     observer: DisturbanceObserver | None = None
-    fit = (RecursiveLeastSquares(feature_count(n * m, st.learn_degree), m, 1.0 - st.learn_every * st.step / st.learn_memory)
+    forgetting = 1.0 - st.learn_every * st.step / st.learn_memory
+    fit = (RecursiveLeastSquares(feature_count(n * m, st.learn_degree), m, forgetting)
            if st.model == "learned" else None)
+    if initial_fit is not None:
+        if fit is None or initial_fit.theta.shape != fit.theta.shape:
+            raise ConfigError(f"initial_fit needs model 'learned' and Theta of shape {None if fit is None else fit.theta.shape}"
+                              f", got model {st.model!r} and {initial_fit.theta.shape}")
+        fit = copy.deepcopy(initial_fit)
+        fit.forgetting = forgetting
     if st.model in ("nominal", "learned"):
         observer = build_observer({**values, "observer_drive": "applied_input", "control_rate": 1.0 / st.step})
         observer.zhat = np.asarray(values["initial_disturbance_estimate"], dtype=float) - observer.K @ x[-m:]

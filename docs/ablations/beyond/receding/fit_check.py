@@ -10,6 +10,8 @@ isolates the model's error from the plan's. Also: the residual of a batch least-
 run with polynomial bases of degree 1-4 (in-sample), i.e. how much of dF + d such a basis can hold at all.
 
     python docs/ablations/beyond/receding/fit_check.py docs/ablations/beyond/receding/printed_learned_N40_r1.csv --until 23
+    python docs/ablations/beyond/receding/fit_check.py printed_learned_N100_r1_from-printed_learned_N100_r1.csv \
+        --learn-from printed_learned_N100_r1.csv --between 5 12     # the fit started from an earlier run's log (§6.5)
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dobc_ros.analysis.learned import RecursiveLeastSquares, feature_count, monomials, quadratic_features
+from dobc_ros.analysis.learned import RecursiveLeastSquares, feature_count, monomials, quadratic_features, replayed_fit_from_csv
 from dobc_ros.core.build import build_plant
 from dobc_ros.core.config import load_params_file, validate
 from dobc_ros.core.labels import state_labels
@@ -39,6 +41,10 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("csv", type=Path)
     ap.add_argument("--until", type=float, default=25.0, help="use t < UNTIL only (before an escape)")
+    ap.add_argument("--between", type=float, nargs=2, metavar=("A", "B"), default=None,
+                    help="predictions made at t_k in (A, B] only (default: t_k > 5 s)")
+    ap.add_argument("--learn-from", type=Path, default=None, metavar="CSV",
+                    help="also the fit started from this earlier log, as run.py --learn-from")
     a = ap.parse_args(argv)
     plant = build_plant(validate(load_params_file(ROOT / "config" / "paper_sec5.yaml"))[0])
     cols, data = read_csv(a.csv)
@@ -50,11 +56,19 @@ def main(argv: list[str] | None = None) -> int:
     rms = lambda v: np.sqrt(np.mean(np.square(v), axis=0))  # noqa: E731
     print(f"{a.csv.name}, t < {a.until:g} s: std of dF + d {np.round(lumped.std(axis=0), 4).tolist()}, "
           f"observer error rms {np.round(rms(dhat - lumped), 4).tolist()}")
-    for memory in (5.0, 10.0, 25.0):
-        fit = RecursiveLeastSquares(feature_count(x.shape[1]), dhat.shape[1], 1.0 - step / memory)
+    window = f"t in ({a.between[0]:g}, {a.between[1]:g}] s" if a.between else "t > 5 s"
+    lo, hi = a.between if a.between else (5.0, np.inf)
+    starts: list[tuple[str, RecursiveLeastSquares]] = [
+        (f"memory {memory:g} s", RecursiveLeastSquares(feature_count(x.shape[1]), dhat.shape[1], 1.0 - step / memory))
+        for memory in (5.0, 10.0, 25.0)]
+    if a.learn_from:  # the fit of run.py --learn-from: replayed over the earlier log, then on with this one
+        prior = replayed_fit_from_csv(a.learn_from, 10.0)
+        prior.forgetting = 1.0 - step / 10.0
+        starts.append((f"memory 10 s, started from {a.learn_from.name}", prior))
+    for label, fit in starts:
         errs: dict[float, tuple[list[np.ndarray], list[np.ndarray]]] = {tau: ([], []) for tau in TAUS}
         for k in range(len(t)):
-            if t[k] > 5.0:
+            if lo < t[k] <= hi:
                 for tau, (held, learned) in errs.items():
                     j = k + int(round(tau / step))
                     if j < len(t):
@@ -62,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
                         change = fit.predict(psi[j] - psi[k])
                         learned.append(dhat[k] + change - lumped[j])
             fit.update(psi[k], dhat[k])
-        print(f"memory {memory:g} s, rms prediction error over t > 5 s (e1 / e2): " + "; ".join(
+        print(f"{label}, rms prediction error over {window} (e1 / e2): " + "; ".join(
             f"tau {tau:g} s held {fmt(rms(np.array(h)))} learned {fmt(rms(np.array(lr)))}" for tau, (h, lr) in errs.items()))
     for degree in (1, 2, 3, 4):
         P = polynomial(x, degree)

@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from dobc_ros.analysis.learned import replayed_fit_from_csv
 from dobc_ros.analysis.receding import MODELS, RecedingRun, RecedingSettings, run_receding
 from dobc_ros.analysis.tracking_bound import scaled_band
 from dobc_ros.core.config import load_params_file, validate
@@ -45,6 +46,8 @@ CSV_EVERY = 20
 def case_name(a: argparse.Namespace) -> str:
     """File stem of a case, e.g. ``printed_nominal_N20_r1``."""
     obj = ("" if a.objective == "l2" else f"_{a.objective}") + (f"_deg{a.learn_degree}" if getattr(a, "learn_degree", 2) != 2 else "")
+    if getattr(a, "learn_from", None):
+        obj += f"_from-{Path(a.learn_from).stem}"
     if getattr(a, "band_scale", None):
         return f"u1x{a.band_scale[0]:g}_u2x{a.band_scale[1]:g}_{a.model}_N{a.horizon}_r{a.replan}{obj}"
     return f"{a.band}_{a.model}_N{a.horizon}_r{a.replan}{obj}"
@@ -64,6 +67,7 @@ def write_outputs(run: RecedingRun, lower: np.ndarray, upper: np.ndarray, a: arg
     secs = np.array([p["seconds"] for p in run.plans])
     data = {"band": "scaled" if getattr(a, "band_scale", None) else a.band, "band_scale": getattr(a, "band_scale", None),
             "lower": lower.tolist(), "upper": upper.tolist(), "model": a.model, "learn_degree": getattr(a, "learn_degree", 2) if a.model == "learned" else None,
+            "learn_from": Path(a.learn_from).name if getattr(a, "learn_from", None) else None,
             "objective": a.objective,
             "interval": a.interval, "horizon_intervals": a.horizon, "horizon_s": a.horizon * a.interval,
             "replan_intervals": a.replan, "replan_s": a.replan * a.interval, "duration": a.duration,
@@ -87,8 +91,8 @@ def write_outputs(run: RecedingRun, lower: np.ndarray, upper: np.ndarray, a: arg
 
 
 def plot(run: RecedingRun, lower: np.ndarray, upper: np.ndarray, name: str, data: dict[str, Any],
-         out: Path = HERE) -> None:
-    """y, y_d per output; u with the band per input."""
+         out: Path = HERE, replot: bool = False) -> None:
+    """y, y_d per output; u with the band per input (``replot``: drawn again from the case's CSV)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -114,8 +118,10 @@ def plot(run: RecedingRun, lower: np.ndarray, upper: np.ndarray, name: str, data
         ax.set_title(f"input {j + 1}: band [{lower[j]:g}, {upper[j]:g}]")
         ax.set_xlabel("t [s]")
     div = data["diverged_at"]
-    fig.suptitle(f"receding horizon {name}: H = {data['horizon_s']:g} s, replan every {data['replan_s']:g} s, "
-                 f"model {data['model']}" + ("" if div is None else f", diverged at {div:.3f} s"))
+    fig.suptitle(f"receding horizon {name}:\nH = {data['horizon_s']:g} s, replan every {data['replan_s']:g} s, "
+                 f"model {data['model']}" + ("" if div is None else f", diverged at {div:.3f} s")
+                 + (f"\nfit started from {data['learn_from']}" if data.get("learn_from") else "")
+                 + (f" (redrawn from the CSV, every {CSV_EVERY} ms)" if replot else ""), fontsize=11)
     fig.tight_layout()
     fig.savefig(out / f"{name}.png", dpi=100)
     plt.close(fig)
@@ -184,6 +190,8 @@ def table() -> str:
             sat = fmt(100 * np.asarray(d["at_limit_fraction"])) + " %"
             status = ", ".join(f"{k} {v}" for k, v in d["status_counts"].items()) + f"; {retries(d)} retried, {d['fallbacks']} not used"
             model = d["model"] + (f" (degree {d['learn_degree']})" if d.get("learn_degree") not in (None, 2) else "")
+            if d.get("learn_from"):
+                model += f", fit started from the log {d['learn_from']}"
             rows.append(f"| {model} | {d['horizon_s']:g} | {d['replan_s']:g} | {d['objective']} | {done} | {mx} | "
                         f"{eff_m} | {rms} | {eff_r} | {sat} | {d['solves']}: {status} | "
                         f"{d['solve_seconds_mean']:.3f} / {d['solve_seconds_max']:.2f} | {d['wall_seconds']:g} |")
@@ -259,14 +267,26 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--interval", type=float, default=0.05, help="h [s]")
     ap.add_argument("--duration", type=float, default=25.0)
     ap.add_argument("--learn-degree", type=int, default=2, help="model learned: highest degree of the monomials (2: quadratic)")
+    ap.add_argument("--learn-from", metavar="CSV", default=None,
+                    help="model learned: start the fit from an earlier case's log (its x and dhat columns, replayed "
+                         "through the same least squares), as a controller that has run the task once before")
     ap.add_argument("--band-scale", type=float, nargs=2, metavar=("S1", "S2"), default=None,
                     help="scale u1's and u2's ends of the printed band (as dobc-bound --band-scale); "
                          "overrides --band, writes to band/")
     ap.add_argument("--table", action="store_true", help="write metrics.md from the case JSONs")
+    ap.add_argument("--replot", metavar="CASE", help="draw CASE.png again from CASE.csv and CASE.json (20 ms rows)")
     ap.add_argument("--table-band", action="store_true", help="write band/metrics.md from band/*.json")
     a = ap.parse_args(argv)
     if a.table:
         (HERE / "metrics.md").write_text(table() + "\n")
+        return 0
+    if a.replot:
+        case = Path(a.replot)
+        data = json.loads(case.with_suffix(".json").read_text())
+        cols, rows = read_csv(case.with_suffix(".csv"))
+        run = RecedingRun(t=rows[:, 0], x=rows[:, [cols.index(c) for c in state_labels(2, 2)]],
+                          yd=columns_of(cols, rows, "yd"), u=columns_of(cols, rows, "u"), dhat=columns_of(cols, rows, "dhat"))
+        plot(run, np.asarray(data["lower"]), np.asarray(data["upper"]), case.stem, data, case.parent, replot=True)
         return 0
     if a.table_band:
         (BAND_DIR / "metrics.md").write_text(band_table() + "\n")
@@ -275,7 +295,13 @@ def main(argv: list[str] | None = None) -> int:
     lower, upper = scaled_band(values, a.band_scale if a.band_scale else BANDS[a.band])
     st = RecedingSettings(interval=a.interval, horizon=a.horizon, replan=a.replan, objective=a.objective,
                           model=a.model, learn_degree=a.learn_degree)
-    run = run_receding(values, lower, upper, a.duration, st, progress=lambda s: print(s, flush=True))
+    prior = None
+    if a.learn_from:
+        if a.model != "learned":
+            ap.error("--learn-from needs --model learned")
+        prior = replayed_fit_from_csv(a.learn_from, st.learn_memory, st.learn_degree)
+    run = run_receding(values, lower, upper, a.duration, st, progress=lambda s: print(s, flush=True),
+                       initial_fit=prior)
     out = BAND_DIR if a.band_scale else HERE
     out.mkdir(exist_ok=True)
     data = write_outputs(run, lower, upper, a, out)

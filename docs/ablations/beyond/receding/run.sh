@@ -23,6 +23,16 @@ $PY --band working --model learned --horizon 20 > working_learned_N20_r1.log 2>&
 # the next horizon of the sweep, H = 6 s (run in a later session, after the four above): learned, and true as its reference
 $PY --band printed --model learned --horizon 120 > printed_learned_N120_r1.log 2>&1
 $PY --band printed --model true --horizon 120 > printed_true_N120_r1.log 2>&1
+# a controller that has run the task once before (docs/BEYOND_THE_PAPER.md §6.5; a later session): the learned fit
+# starts from the log (x, Dhat every 20 ms) of the from-scratch case of the same horizon, replayed through the
+# same least squares; H = 3-6 s (not 1-2 s: there even the controller that knows dF and d is > 2x the bound)
+for N in 60 80 100 120; do
+  $PY --band printed --model learned --horizon $N --learn-from printed_learned_N${N}_r1.csv \
+    > printed_learned_N${N}_r1_from-printed_learned_N${N}_r1.log 2>&1
+done
+# and H = 5 s started from another controller's log (H = 3 s): does the result need its own earlier trajectory?
+$PY --band printed --model learned --horizon 100 --learn-from printed_learned_N60_r1.csv \
+  > printed_learned_N100_r1_from-printed_learned_N60_r1.log 2>&1
 # tried and stopped by hand at t ~ 8 s (2-10 s per solve): printed_true_N40_r1_minimax.partial.txt
 # $PY --band printed --model true --horizon 40 --objective minimax
 $PY --band working --model nominal --horizon 40              # H = 2 s
