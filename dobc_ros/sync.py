@@ -29,7 +29,6 @@ from (a dobc topic, a robot's ``/joint_states``, a wait set): the node converts.
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import Enum
@@ -204,6 +203,44 @@ class Ages(dict[str, float]):
         self._checked[name] = now.mono
 
 
+class RingBuffer:
+    """The newest ``capacity`` floats in one preallocated array (a window of a loop's timings).
+
+    ``append`` writes in place (no allocation per tick); :meth:`values` is a view of the stored values, in no
+    particular order, for order-free statistics (percentiles, max). A ``deque`` must first be copied into an
+    array for them: for the plant's 20 000 latencies that copy cost ~0.4 ms of the 1 Hz /diagnostics callback,
+    which in the composed layout delays the next tick (docs/PERFORMANCE.md, "The once-a-second stall")."""
+
+    def __init__(self, capacity: int) -> None:
+        if capacity < 1:
+            raise ValueError(f"capacity must be >= 1, got {capacity}")
+        self._data = np.empty(int(capacity))
+        self._count = 0
+        self._next = 0
+
+    def append(self, value: float) -> None:
+        """Store ``value``, replacing the oldest once full."""
+        self._data[self._next] = value
+        self._next = (self._next + 1) % self._data.size
+        if self._count < self._data.size:
+            self._count += 1
+
+    def __len__(self) -> int:
+        return self._count
+
+    def __getitem__(self, index: int) -> float:
+        """The ``index``-th oldest stored value (``-1``: the newest)."""
+        if index < 0:
+            index += self._count
+        if not 0 <= index < self._count:
+            raise IndexError("RingBuffer index out of range")
+        return float(self._data[(self._next - self._count + index) % self._data.size])
+
+    def values(self) -> NDArray[np.float64]:
+        """The stored values, a view (not in time order), shape (len(self),)."""
+        return self._data[: self._count]
+
+
 class LoopTiming:
     """Period jitter, deadline misses and input ages of a loop; :meth:`tick` once per period (a timer loop)
     or per computed sample (a sample-driven one: then jitter and misses are those of the samples' arrival)."""
@@ -213,7 +250,7 @@ class LoopTiming:
         self.ticks = 0
         self.misses = 0
         self._last: float | None = None
-        self.jitter: deque[float] = deque(maxlen=window)
+        self.jitter = RingBuffer(window)
         self.ages = Ages(limit)
 
     def tick(self, now: float) -> None:
@@ -229,10 +266,10 @@ class LoopTiming:
     def summary(self) -> dict[str, str]:
         """The /diagnostics values: ticks, misses, jitter p50/p99/max [us], ages and stale marks [ms]."""
         out = {"ticks": str(self.ticks), "deadline_misses": str(self.misses)}
-        if self.jitter:
-            a = np.abs(np.asarray(self.jitter))
-            out.update(jitter_p50_us=f"{1e6 * np.percentile(a, 50):.1f}", jitter_p99_us=f"{1e6 * np.percentile(a, 99):.1f}",
-                       jitter_max_us=f"{1e6 * a.max():.1f}")
+        if len(self.jitter):
+            a = np.abs(self.jitter.values())
+            p50, p99 = np.percentile(a, (50, 99))
+            out.update(jitter_p50_us=f"{1e6 * p50:.1f}", jitter_p99_us=f"{1e6 * p99:.1f}", jitter_max_us=f"{1e6 * a.max():.1f}")
         ages = self.ages
         out.update({f"age_{name}_ms": f"{1e3 * age:.3f}" for name, age in ages.items()})
         out.update({f"age_max_{name}_ms": f"{1e3 * age:.3f}" for name, age in ages.largest.items()})
@@ -474,7 +511,7 @@ class PlantRealtime:
     stale_limit: Callable[[], float] = lambda: float("inf")
     sent_at: dict[int, float] = field(default_factory=dict)
     command: Sample | None = None
-    latency: deque[float] = field(default_factory=lambda: deque(maxlen=20000))
+    latency: RingBuffer = field(default_factory=lambda: RingBuffer(20000))
     early_ticks: int = 0
 
     def sent(self, now: float) -> None:
@@ -511,10 +548,11 @@ class PlantRealtime:
     def diagnostics(self) -> dict[str, str]:
         """The early ticks held and the sense-to-actuate latency (state sent -> command received) p50/p99/max [ms]."""
         out = {"early_ticks": str(self.early_ticks)} if self.early_ticks else {}
-        if self.latency:
-            lat = np.asarray(self.latency)
-            out.update(latency_p50_ms=f"{1e3 * np.percentile(lat, 50):.3f}",
-                       latency_p99_ms=f"{1e3 * np.percentile(lat, 99):.3f}", latency_max_ms=f"{1e3 * lat.max():.3f}")
+        if len(self.latency):
+            lat = self.latency.values()
+            p50, p99 = np.percentile(lat, (50, 99))
+            out.update(latency_p50_ms=f"{1e3 * p50:.3f}", latency_p99_ms=f"{1e3 * p99:.3f}",
+                       latency_max_ms=f"{1e3 * lat.max():.3f}")
         return out
 
     def input_for(self, now: Now) -> Sample | None:

@@ -26,6 +26,7 @@ from dobc_ros.sync import (
     PlantLockstep,
     PlantRealtime,
     RealtimeJoin,
+    RingBuffer,
     Sample,
     Stamp,
     StartGate,
@@ -365,6 +366,42 @@ def test_loop_timing_counts_missed_periods():
     for now in (0.0, T, 2 * T, 5 * T):  # the last tick comes 3 periods late: 2 missed
         timing.tick(now)
     assert timing.ticks == 4 and timing.misses == 2
+
+
+def test_the_ring_buffer_keeps_the_newest_values_and_indexes_them_oldest_first():
+    # capacity 4 after 7 appends: exactly 3..6 stored (the values as a set, any order), [0] the oldest, [-1]
+    # the newest; out of range raises; capacity 0 is refused
+    buf = RingBuffer(4)
+    assert len(buf) == 0 and buf.values().size == 0
+    for v in range(7):
+        buf.append(float(v))
+    assert len(buf) == 4 and sorted(buf.values().tolist()) == [3.0, 4.0, 5.0, 6.0]
+    assert [buf[i] for i in range(4)] == [3.0, 4.0, 5.0, 6.0] and buf[-1] == 6.0 and buf[-4] == 3.0
+    with pytest.raises(IndexError):
+        buf[4]
+    with pytest.raises(IndexError):
+        buf[-5]
+    with pytest.raises(ValueError, match="capacity"):
+        RingBuffer(0)
+
+
+def test_loop_timing_reports_the_jitter_of_its_window_only():
+    # 300 ticks with a jitter that grows with k and a window of 100: the percentiles must be those of the last
+    # 100 periods' |jitter| (numpy's own percentile of them, to 0.05 us: the value is printed with 0.1 us), not
+    # of all 299 (their p50 is far below: the tolerance could not hide it)
+    timing = LoopTiming(T, window=100)
+    now, jitter = 0.0, []
+    for k in range(300):
+        if k:
+            jitter.append(1e-6 * k)
+            now += T + jitter[-1]
+        timing.tick(now)
+    last = np.abs(jitter[-100:])
+    out = timing.summary()
+    assert abs(float(out["jitter_p50_us"]) - 1e6 * np.percentile(last, 50)) < 0.05
+    assert abs(float(out["jitter_p99_us"]) - 1e6 * np.percentile(last, 99)) < 0.05
+    assert abs(float(out["jitter_max_us"]) - 299.0) < 0.05
+    assert abs(1e6 * np.percentile(np.abs(jitter), 50) - float(out["jitter_p50_us"])) > 50
 
 
 # ----------------------------------------------------------------------------- the plant
