@@ -208,8 +208,9 @@ class RingBuffer:
 
     ``append`` writes in place (no allocation per tick); :meth:`values` is a view of the stored values, in no
     particular order, for order-free statistics (percentiles, max). A ``deque`` must first be copied into an
-    array for them: for the plant's 20 000 latencies that copy cost ~0.4 ms of the 1 Hz /diagnostics callback,
-    which in the composed layout delays the next tick (docs/PERFORMANCE.md, "The once-a-second stall")."""
+    array for them: the plant's latency statistics over 20 000 entries took 0.62 ms that way against 0.22 ms
+    with this, in the 1 Hz /diagnostics callback that in the composed layout holds the one executor thread
+    (docs/PERFORMANCE.md, "A quiet hour on the second host")."""
 
     def __init__(self, capacity: int) -> None:
         if capacity < 1:
