@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..core.labels import state_labels, vector_labels
+from ..core.labels import state_labels
 from ..core.records import columns_of, read_csv
 
 Array = NDArray[np.float64]
@@ -165,8 +165,8 @@ def replayed_fit_from_csv(path: str | Path, memory: float, degree: int = 2) -> R
     """:func:`replayed_fit` of a run's CSV (dobc-sim's columns ``t``, ``x<i>_<j>``, ``dhat_<j>``; e.g. a case of
     docs/ablations/beyond/receding/run.py), its rows' spacing taken from ``t`` (the median step)."""
     columns, data = read_csv(path)
-    m = columns_of(columns, data, "dhat").shape[1]
+    estimates = columns_of(columns, data, "dhat")
+    m = estimates.shape[1]
     n = sum(1 for c in columns if c.startswith("x") and c[1:].replace("_", "").isdigit()) // max(m, 1)
     states = data[:, [columns.index(c) for c in state_labels(n, m)]]  # by name, in the state's order
-    estimates = data[:, [columns.index(c) for c in vector_labels("dhat", m)]]
     return replayed_fit(states, estimates, float(np.median(np.diff(data[:, 0]))), memory, degree)

@@ -40,6 +40,12 @@ def read_csv(path: str | Path) -> tuple[list[str], Array]:
 
 
 def columns_of(columns: list[str], data: Array, prefix: str) -> Array:
-    """All columns named ``prefix_<j>`` (or exactly ``prefix``), shape (N, k)."""
+    """All columns named ``prefix_<j>`` (or exactly ``prefix``), shape (N, k), in the order of ``j`` (1, 2, ...),
+    whatever their order in the file."""
     idx = [i for i, c in enumerate(columns) if c == prefix or c.rsplit("_", 1)[0] == prefix]
-    return data[:, idx]
+
+    def j(i: int) -> int:
+        tail = columns[i].rsplit("_", 1)[-1]
+        return int(tail) if columns[i] != prefix and tail.isdigit() else 0
+
+    return data[:, sorted(idx, key=lambda i: (j(i), i))]
