@@ -58,13 +58,19 @@ def test_udp_loopback_nodes_have_no_shared_memory_and_the_loop_is_unchanged(tmp_
             procs.start(name, node_cmd(name, *args))
         procs.env = default_env
         pids = {n: procs.procs[n].pid for n in NODES}
-        # the transports exist from each participant's creation on
-        assert wait_for(lambda: all(dds_threads(p) for p in pids.values()), 60), [procs.log(n) for n in NODES]
+        # the transports exist from each participant's creation on, but a participant starts its threads one after
+        # the other: Fast DDS 2.14 (Jazzy) had the event thread 1-3 ms before the first UDP receive thread in 1 of 5
+        # starts (polled every 0.5 ms), and the first version of this check, which took its snapshot as soon as every
+        # process had any dds thread, failed once in CI that way. So: wait for every process's UDP receive threads.
+        assert wait_for(lambda: all("udp" in dds_threads(p) for p in pids.values()), 60), [procs.log(n) for n in NODES]
         threads = {n: dds_threads(p) for n, p in pids.items()}
-        assert all("udp" in t and "shm" not in t for t in threads.values()), threads
+        assert all("shm" not in t for t in threads.values()), threads
         # the control: a node with the default settings has the shared-memory threads in the same check
         ctl = procs.start("control", node_cmd("reference_generator", "--params-file", str(PAPER), namespace="/control"))
         assert wait_for(lambda: "shm" in dds_threads(ctl.pid), 60), (dds_threads(ctl.pid), procs.log("control"))
+        # and once more, later (the nodes still running): no shared-memory thread came after the first look either
+        later = {n: dds_threads(p) for n, p in pids.items() if procs.procs[n].poll() is None}
+        assert all("udp" in t and "shm" not in t for t in later.values()), later
         assert wait_for(lambda: procs.procs["plant_simulator"].poll() is not None, 150), procs.log("plant_simulator")
         assert procs.procs["plant_simulator"].returncode == 0, procs.log("plant_simulator")
         col.wait(30)
