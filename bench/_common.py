@@ -138,11 +138,15 @@ def ros_env(domain_id: int, executor: str | None = None) -> dict[str, str]:
 
 
 def config_with(config: Path, out: Path, **params: Any) -> Path:
-    """A copy of the ROS 2 params file ``config`` at ``out`` with ``params`` set for every node (``/**``)."""
+    """A copy of the ROS 2 params file ``config`` at ``out`` with ``params`` set for every node: in ``/**``, and
+    also in a node's own section where that section sets the name (it would win over ``/**``: e.g. the plant's
+    ``integration_step`` in ``config/paper_sec5_working.yaml``)."""
     import yaml
 
     doc = yaml.safe_load(config.read_text())
     doc["/**"]["ros__parameters"].update(params)
+    for section in doc.values():
+        section["ros__parameters"].update({k: v for k, v in params.items() if k in section["ros__parameters"]})
     out.write_text(yaml.safe_dump(doc))
     return out
 

@@ -278,10 +278,6 @@ def main(argv: list[str] | None = None) -> int:
         with tempfile.TemporaryDirectory(prefix="dobc-bench-rtx-") as tmp:
             for rate in a.rates:
                 cfg = config_with(a.config, Path(tmp) / f"rate{rate:g}.yaml", control_rate=float(rate), **extra)
-                doc = yaml.safe_load(cfg.read_text())  # --set also where a node's own section sets the name
-                for section in doc.values():
-                    section["ros__parameters"].update({k: v for k, v in extra.items() if k in section["ros__parameters"]})
-                cfg.write_text(yaml.safe_dump(doc))
                 values = validate(load_params_file(cfg))[0]
                 sim = simulate(values, "sampled", a.duration)
                 e = sim.column("e")[sim.data[:, 0] >= a.transient]

@@ -138,3 +138,12 @@ def test_host_wakeup_smoke(tmp_path, mode):
     out = _run("host_wakeup.py", "--seconds", "0.05", "--repeats", "1", *mode, "--json", str(tmp_path / "w.json"))
     run = json.loads((tmp_path / "w.json").read_text())["runs"][0]
     assert "median of 1: late > T" in out and 0 <= run["steal_pct"] <= 100 and run["max_ms"] >= run["p50_ms"] >= 0, out
+
+
+@pytest.mark.timeout(300)
+def test_executor_floor_smoke(tmp_path):
+    out = _run("executor_floor.py", "--rate", "100", "--seconds", "3", "--settle", "2", "--window", "1", "--repeats", "1",
+               "--domain-id", DOMAIN, "--json", str(tmp_path / "f.json"))
+    rows = json.loads((tmp_path / "f.json").read_text())["rows"]
+    assert "| composed |" in out and "| floor |" in out and "composed / floor" in out, out
+    assert set(rows) == {"composed", "floor"} and all(r[0]["code"] == 0 and r[0]["main_us"] > 0 for r in rows.values()), rows

@@ -1,0 +1,223 @@
+"""The executor's floor: CPU per sample of rclpy alone carrying the composed loop's messages, beside the composed loop.
+
+Issue 15 asks for 2 kHz composed, "or the profile that shows why not". The composed process (four nodes, one
+EventsExecutor thread) spends most of its main thread's time in rclpy's C++ executor rather than in our Python
+(py-spy: ``spin_until`` is the leaf of most samples). This bench measures how much of the main thread's CPU per
+sample rclpy and Fast DDS need for the *same message graph* with callbacks that do nothing but pass bytes on:
+
+* ``floor``: one process (``python bench/executor_floor.py child``), four plain rclpy nodes on the nodes'
+  executor (:func:`dobc_ros.ros.executor.make_executor`, the EventsExecutor) and QoS (``LOOP_QOS``, raw
+  subscriptions, pre-serialised ``sensor_msgs/JointState`` of the loop's sizes), wired as the loop is: a
+  steady-clock timer at the rate publishes ``state`` (to three subscribers); on ``state`` one node publishes
+  ``reference`` and one ``disturbance_estimate``; the controller node, once it has the three of a tick,
+  publishes ``command`` (to the plant node) and ``virtual_control`` (to the observer node); two more timers at
+  the rate (the watchdogs) do nothing. Each callback is a few Python lines: that, the executor's dispatch and
+  the middleware are what is left.
+* ``composed``: ``dobc-launch --mode realtime --composed`` on ``--config`` at the rate (the loop itself).
+
+Both run under ``chrt -f PRIO`` when ``--chrt`` is given, interleaved, ``--repeats`` times. From outside each
+process (``/proc/PID/task/*/stat``, over a ``--window`` s window after ``--settle`` s), the CPU of its main
+thread and of all its other threads, per nominal sample [us]; and the main thread's share of one period.
+
+Usage::
+
+    python bench/executor_floor.py [--rate 1000] [--repeats 3] [--chrt 20] [--haltpoll NS] [--json OUT]
+"""
+
+from __future__ import annotations
+
+import argparse
+import glob
+import json
+import os
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from _common import CONFIG, config_with, guest_halt_poll, header, ros_env
+
+#: the loop's messages: topic -> number of JointState values (the Section 5 plant, n = 2 outputs, m = 2 inputs)
+SIZES = {"state": 4, "reference": 6, "disturbance_estimate": 2, "command": 2, "virtual_control": 2}
+
+
+def child(rate: float, seconds: float) -> int:
+    """The floor process: four plain nodes passing pre-serialised messages along the loop's graph."""
+    import rclpy
+    from rclpy.clock import Clock, ClockType
+    from rclpy.serialization import serialize_message
+    from rclpy.task import Future
+    from sensor_msgs.msg import JointState
+
+    from dobc_ros.ros.executor import make_executor, plain_callback, spin_until
+    from dobc_ros.ros.topics import LOOP_QOS
+
+    rclpy.init()
+    steady = Clock(clock_type=ClockType.STEADY_TIME)
+    payload = {t: serialize_message(JointState(name=[f"{t}_{i}" for i in range(k)], position=[0.0] * k))
+               for t, k in SIZES.items()}
+    nodes = {n: rclpy.create_node(n, namespace="/floor") for n in ("plant", "observer", "reference", "controller")}
+    pubs = {t: nodes[n].create_publisher(JointState, t, LOOP_QOS) for t, n in
+            (("state", "plant"), ("reference", "reference"), ("disturbance_estimate", "observer"),
+             ("command", "controller"), ("virtual_control", "controller"))}
+    got: dict[str, int] = {}
+    counts = {"ticks": 0, "commands": 0}
+
+    def tick() -> None:
+        counts["ticks"] += 1
+        pubs["state"].publish(payload["state"])
+
+    def on_state_ref(_: bytes) -> None:
+        pubs["reference"].publish(payload["reference"])
+
+    def on_state_obs(_: bytes) -> None:
+        pubs["disturbance_estimate"].publish(payload["disturbance_estimate"])
+
+    def controller_input(topic: str) -> None:
+        got[topic] = counts["ticks"]
+        if len(got) == 3 and len(set(got.values())) == 1:
+            got.clear()
+            counts["commands"] += 1
+            pubs["command"].publish(payload["command"])
+            pubs["virtual_control"].publish(payload["virtual_control"])
+
+    def nothing(_: bytes) -> None:
+        pass
+
+    def idle() -> None:
+        pass
+
+    sub = nodes["controller"].create_subscription
+    for topic in ("state", "reference", "disturbance_estimate"):
+        sub(JointState, topic, lambda _m, tp=topic: controller_input(tp), LOOP_QOS, raw=True)
+    nodes["reference"].create_subscription(JointState, "state", on_state_ref, LOOP_QOS, raw=True)
+    nodes["observer"].create_subscription(JointState, "state", on_state_obs, LOOP_QOS, raw=True)
+    nodes["observer"].create_subscription(JointState, "virtual_control", nothing, LOOP_QOS, raw=True)
+    nodes["plant"].create_subscription(JointState, "command", nothing, LOOP_QOS, raw=True)
+    nodes["plant"].create_timer(1.0 / rate, plain_callback(tick), clock=steady)
+    nodes["observer"].create_timer(1.0 / rate, plain_callback(idle), clock=steady)
+    nodes["controller"].create_timer(1.0 / rate, plain_callback(idle), clock=steady)
+    executor = make_executor()
+    for node in nodes.values():
+        executor.add_node(node)
+    done: Future = Future()
+    nodes["plant"].create_timer(seconds, plain_callback(lambda: done.set_result(True)), clock=steady)
+    print("floor: spinning", flush=True)
+    spin_until(executor, done)
+    print(f"floor: {counts['ticks']} ticks, {counts['commands']} commands", flush=True)
+    for node in nodes.values():
+        node.destroy_node()
+    rclpy.shutdown()
+    return 0
+
+
+def thread_cpu(pid: int) -> dict[int, int]:
+    """CPU [clock ticks] of every thread of ``pid`` (utime + stime)."""
+    out = {}
+    for task in glob.glob(f"/proc/{pid}/task/*"):
+        try:
+            fields = Path(task, "stat").read_text().rsplit(")", 1)[1].split()
+            out[int(Path(task).name)] = int(fields[11]) + int(fields[12])
+        except (OSError, IndexError, ValueError):
+            continue
+    return out
+
+
+def steal_share(a: list[int], b: list[int]) -> float:
+    """The hypervisor's steal between two /proc/stat cpu lines [%]."""
+    d = [y - x for x, y in zip(a, b)]
+    return 100.0 * d[7] / max(sum(d), 1)
+
+
+def cpu_line() -> list[int]:
+    return [int(v) for v in Path("/proc/stat").read_text().splitlines()[0].split()[1:]]
+
+
+def measure(cmd: list[str], env: dict[str, str], find: str | None, settle: float, window: float, rate: float
+            ) -> dict[str, Any]:
+    """Run ``cmd``; after ``settle`` s, the CPU per nominal sample of its main thread and other threads over ``window`` s.
+    ``find``: the measured process is the one whose command line matches this pattern (else ``cmd`` itself)."""
+    hz = os.sysconf("SC_CLK_TCK")
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        time.sleep(settle)
+        pid = proc.pid
+        if find is not None:
+            found = subprocess.run(["pgrep", "-f", find], capture_output=True, text=True).stdout.split()
+            pid = int(found[0]) if found else proc.pid
+        a, sa = thread_cpu(pid), cpu_line()
+        time.sleep(window)
+        b, sb = thread_cpu(pid), cpu_line()
+        out = proc.communicate(timeout=120)[0]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    d = {tid: b[tid] - a[tid] for tid in b if tid in a}
+    per_sample = 1e6 / hz / (rate * window)
+    main = d.get(pid, 0) * per_sample
+    others = (sum(d.values()) - d.get(pid, 0)) * per_sample
+    return dict(main_us=main, other_us=others, main_share_of_period=main * rate * 1e-6, steal_pct=steal_share(sa, sb),
+                code=proc.returncode, tail=out.strip().splitlines()[-3:])
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("role", nargs="?", default="parent", choices=("parent", "child"))
+    ap.add_argument("--rate", type=float, default=1000.0)
+    ap.add_argument("--seconds", type=float, default=14.0, help="length of each run [s]")
+    ap.add_argument("--settle", type=float, default=5.5, help="s after start before the window (start-up excluded)")
+    ap.add_argument("--window", type=float, default=5.0)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--chrt", type=int, default=0, metavar="PRIO")
+    ap.add_argument("--haltpoll", type=int, default=None, metavar="NS", help="guest halt polling during the runs (root)")
+    ap.add_argument("--config", type=Path, default=CONFIG)
+    ap.add_argument("--domain-id", type=int, default=221)
+    ap.add_argument("--json", type=Path)
+    a = ap.parse_args(argv)
+    if a.role == "child":
+        return child(a.rate, a.seconds)
+    header(f"executor_floor: {a.rate:g} Hz, {a.repeats} repeats, window {a.window:g} s after {a.settle:g} s"
+           f"{f', SCHED_FIFO {a.chrt}' if a.chrt else ''}{f', halt polling {a.haltpoll} ns' if a.haltpoll else ''}")
+    env = ros_env(a.domain_id)
+    prefix = ["chrt", "-f", str(a.chrt)] if a.chrt else []
+    rows: dict[str, list[dict[str, Any]]] = {"composed": [], "floor": []}
+    with tempfile.TemporaryDirectory(prefix="dobc-bench-floor-") as tmp, guest_halt_poll(a.haltpoll):
+        params = dict(control_rate=a.rate, realtime_trigger="sample")
+        if a.rate > 1000:
+            params["integration_step"] = 1.0 / a.rate
+        cfg = config_with(a.config, Path(tmp) / "rate.yaml", **params)
+        launch = str(Path(sys.executable).parent / "dobc-launch")
+        cmds = {"composed": (prefix + [launch, "--mode", "realtime", "--composed", "--duration", str(a.seconds),
+                                       "--domain-id", str(a.domain_id), "--quiet", "--config", str(cfg)],
+                             r"nodes/composed\.py|nodes\.composed"),
+                "floor": (prefix + [sys.executable, __file__, "child", "--rate", str(a.rate), "--seconds", str(a.seconds)],
+                          None)}
+        for rep in range(a.repeats):
+            for name, (cmd, find) in cmds.items():
+                r = measure(cmd, env, find, a.settle, a.window, a.rate)
+                rows[name].append(r)
+                ticks = next((m.group(0) for line in r["tail"] for m in [re.search(r"\d+ (steps|ticks).*", line)] if m), "")
+                print(f"repeat {rep + 1} {name}: main thread {r['main_us']:.0f} us/sample ({100 * r['main_share_of_period']:.0f} % "
+                      f"of a period), other threads {r['other_us']:.0f} us/sample, steal {r['steal_pct']:.2f} %, exit {r['code']}; "
+                      f"{ticks}", flush=True)
+    print("\n| process | main thread [us/sample] min / median / max | other threads [us/sample] median | main thread, share of a period (median) |")
+    print("|---|---|---|---|")
+    for name, rs in rows.items():
+        m = sorted(r["main_us"] for r in rs)
+        print(f"| {name} | {m[0]:.0f} / {statistics.median(m):.0f} / {m[-1]:.0f} | {statistics.median(r['other_us'] for r in rs):.0f} | "
+              f"{100 * statistics.median(r['main_share_of_period'] for r in rs):.0f} % |")
+    ratio = [c["main_us"] / f["main_us"] for c, f in zip(rows["composed"], rows["floor"]) if f["main_us"] > 0]
+    if ratio:
+        print(f"\ncomposed / floor, main thread, per repeat: {[round(x, 2) for x in ratio]}, median {statistics.median(ratio):.2f}")
+    if a.json:
+        a.json.write_text(json.dumps(dict(rows=rows, argv=sys.argv[1:]), indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
