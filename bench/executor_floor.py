@@ -21,7 +21,7 @@ thread and of all its other threads, per nominal sample [us]; and the main threa
 
 Usage::
 
-    python bench/executor_floor.py [--rate 1000] [--repeats 3] [--chrt 20] [--haltpoll NS] [--json OUT]
+    python bench/executor_floor.py [--rate 1000] [--repeats 3] [--chrt 20] [--haltpoll NS] [--tree DIR] [--json OUT]
 """
 
 from __future__ import annotations
@@ -177,6 +177,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--haltpoll", type=int, default=None, metavar="NS", help="guest halt polling during the runs (root)")
     ap.add_argument("--config", type=Path, default=CONFIG)
     ap.add_argument("--domain-id", type=int, default=221)
+    ap.add_argument("--tree", type=Path, help="also the composed loop of this source tree (first on PYTHONPATH): "
+                    "'composed@tree', e.g. a git archive of another commit")
     ap.add_argument("--json", type=Path)
     a = ap.parse_args(argv)
     if a.role == "child":
@@ -185,21 +187,25 @@ def main(argv: list[str] | None = None) -> int:
            f"{f', SCHED_FIFO {a.chrt}' if a.chrt else ''}{f', halt polling {a.haltpoll} ns' if a.haltpoll else ''}")
     env = ros_env(a.domain_id)
     prefix = ["chrt", "-f", str(a.chrt)] if a.chrt else []
-    rows: dict[str, list[dict[str, Any]]] = {"composed": [], "floor": []}
+    rows: dict[str, list[dict[str, Any]]] = {"composed": [], "floor": []} | ({"composed@tree": []} if a.tree else {})
     with tempfile.TemporaryDirectory(prefix="dobc-bench-floor-") as tmp, guest_halt_poll(a.haltpoll):
         params = dict(control_rate=a.rate, realtime_trigger="sample")
         if a.rate > 1000:
             params["integration_step"] = 1.0 / a.rate
         cfg = config_with(a.config, Path(tmp) / "rate.yaml", **params)
         launch = str(Path(sys.executable).parent / "dobc-launch")
-        cmds = {"composed": (prefix + [launch, "--mode", "realtime", "--composed", "--duration", str(a.seconds),
-                                       "--domain-id", str(a.domain_id), "--quiet", "--config", str(cfg)],
-                             r"nodes/composed\.py|nodes\.composed"),
+        composed = prefix + [launch, "--mode", "realtime", "--composed", "--duration", str(a.seconds),
+                             "--domain-id", str(a.domain_id), "--quiet", "--config", str(cfg)]
+        find = r"nodes/composed\.py|nodes\.composed"
+        cmds = {"composed": (composed, find, env),
                 "floor": (prefix + [sys.executable, __file__, "child", "--rate", str(a.rate), "--seconds", str(a.seconds)],
-                          None)}
+                          None, env)}
+        if a.tree:
+            tree_path = str(a.tree.resolve()) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+            cmds["composed@tree"] = (composed, find, env | {"PYTHONPATH": tree_path})
         for rep in range(a.repeats):
-            for name, (cmd, find) in cmds.items():
-                r = measure(cmd, env, find, a.settle, a.window, a.rate)
+            for name, (cmd, pattern, run_env) in cmds.items():
+                r = measure(cmd, run_env, pattern, a.settle, a.window, a.rate)
                 rows[name].append(r)
                 ticks = next((m.group(0) for line in r["tail"] for m in [re.search(r"\d+ (steps|ticks).*", line)] if m), "")
                 print(f"repeat {rep + 1} {name}: main thread {r['main_us']:.0f} us/sample ({100 * r['main_share_of_period']:.0f} % "
@@ -211,9 +217,10 @@ def main(argv: list[str] | None = None) -> int:
         m = sorted(r["main_us"] for r in rs)
         print(f"| {name} | {m[0]:.0f} / {statistics.median(m):.0f} / {m[-1]:.0f} | {statistics.median(r['other_us'] for r in rs):.0f} | "
               f"{100 * statistics.median(r['main_share_of_period'] for r in rs):.0f} % |")
-    ratio = [c["main_us"] / f["main_us"] for c, f in zip(rows["composed"], rows["floor"]) if f["main_us"] > 0]
-    if ratio:
-        print(f"\ncomposed / floor, main thread, per repeat: {[round(x, 2) for x in ratio]}, median {statistics.median(ratio):.2f}")
+    for name in [n for n in rows if n.startswith("composed")]:
+        ratio = [c["main_us"] / f["main_us"] for c, f in zip(rows[name], rows["floor"]) if f["main_us"] > 0]
+        if ratio:
+            print(f"\n{name} / floor, main thread, per repeat: {[round(x, 2) for x in ratio]}, median {statistics.median(ratio):.2f}")
     if a.json:
         a.json.write_text(json.dumps(dict(rows=rows, argv=sys.argv[1:]), indent=1))
     return 0

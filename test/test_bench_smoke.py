@@ -146,4 +146,6 @@ def test_executor_floor_smoke(tmp_path):
                "--domain-id", DOMAIN, "--json", str(tmp_path / "f.json"))
     rows = json.loads((tmp_path / "f.json").read_text())["rows"]
     assert "| composed |" in out and "| floor |" in out and "composed / floor" in out, out
-    assert set(rows) == {"composed", "floor"} and all(r[0]["code"] == 0 and r[0]["main_us"] > 0 for r in rows.values()), rows
+    assert set(rows) == {"composed", "floor"} and all(r[0]["code"] == 0 for r in rows.values()), rows
+    # CPU is read in clock ticks (10 ms): the floor at 100 Hz may use less than one in a 1 s window, the loop does not
+    assert rows["composed"][0]["main_us"] > 0 and rows["floor"][0]["main_us"] >= 0, rows
