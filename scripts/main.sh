@@ -6,7 +6,11 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 DURATION="${1:-25}"
 [ -x .venv/bin/python ] || python3 -m venv .venv
-.venv/bin/pip install --quiet '.[ros,bag]'
+# pip older than 23.1 (Debian's python3.11 venv has 23.0.1) installs a setup.py project without a wheel and then
+# honours setup.cfg's install_scripts (the colcon layout ros2 run uses: .venv/lib/dobc_ros/), so dobc-launch is not in
+# .venv/bin: upgrade pip where an index is reachable, and ask for the PEP 517 (wheel) build either way
+.venv/bin/pip install --quiet --upgrade pip || true
+.venv/bin/pip install --quiet --use-pep517 '.[ros,bag]'
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 rm -rf out/bag out/figures && mkdir -p out
 .venv/bin/dobc-launch --config config/paper_sec5_working.yaml --mode lockstep --duration "$DURATION" \
