@@ -15,7 +15,8 @@ sample rclpy and Fast DDS need for the *same message graph* with callbacks that 
   the middleware are what is left.
 * ``composed``: ``dobc-launch --mode realtime --composed`` on ``--config`` at the rate (the loop itself).
 
-Both run under ``chrt -f PRIO`` when ``--chrt`` is given, interleaved, ``--repeats`` times. From outside each
+Both run under ``chrt -f PRIO`` when ``--chrt`` is given, interleaved, ``--repeats`` times, the order reversed
+every other repeat. From outside each
 process (``/proc/PID/task/*/stat``, over a ``--window`` s window after ``--settle`` s), the CPU of its main
 thread and of all its other threads, per nominal sample [us]; and the main thread's share of one period.
 
@@ -204,7 +205,11 @@ def main(argv: list[str] | None = None) -> int:
             tree_path = str(a.tree.resolve()) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
             cmds["composed@tree"] = (composed, find, env | {"PYTHONPATH": tree_path})
         for rep in range(a.repeats):
-            for name, (cmd, pattern, run_env) in cmds.items():
+            # the order alternates between repeats: with a fixed order the variant run last (the tree's) came out
+            # 5-10 % slower whatever its code (an A/A set, docs/PERFORMANCE.md, the clock-read re-measurement)
+            order = list(cmds) if rep % 2 == 0 else list(reversed(cmds))
+            for name in order:
+                cmd, pattern, run_env = cmds[name]
                 r = measure(cmd, run_env, pattern, a.settle, a.window, a.rate)
                 rows[name].append(r)
                 ticks = next((m.group(0) for line in r["tail"] for m in [re.search(r"\d+ (steps|ticks).*", line)] if m), "")
