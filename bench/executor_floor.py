@@ -1,9 +1,11 @@
 """The executor's floor: CPU per sample of rclpy alone carrying the composed loop's messages, beside the composed loop.
 
-Issue 15 asks for 2 kHz composed, "or the profile that shows why not". The composed process (four nodes, one
-EventsExecutor thread) spends most of its main thread's time in rclpy's C++ executor rather than in our Python
-(py-spy: ``spin_until`` is the leaf of most samples). This bench measures how much of the main thread's CPU per
-sample rclpy and Fast DDS need for the *same message graph* with callbacks that do nothing but pass bytes on:
+Issue 15 asks for 2 kHz composed, "or the profile that shows why not". py-spy attributes most of the composed
+process's busy samples (four nodes, one EventsExecutor thread) to rclpy's C++ executor (``spin_until`` as the
+innermost Python frame), which would make rclpy the limit. This bench measures it directly: how much of the main
+thread's CPU per sample rclpy and Fast DDS need for the *same message graph* with callbacks that do nothing but
+pass bytes on (measured: a sixth of the composed loop's; the rest is the nodes' own Python, docs/PERFORMANCE.md,
+"The executor's floor"):
 
 * ``floor``: one process (``python bench/executor_floor.py child``), four plain rclpy nodes on the nodes'
   executor (:func:`dobc_ros.ros.executor.make_executor`, the EventsExecutor) and QoS (``LOOP_QOS``, raw
@@ -13,7 +15,8 @@ sample rclpy and Fast DDS need for the *same message graph* with callbacks that 
   publishes ``command`` (to the plant node) and ``virtual_control`` (to the observer node); two more timers at
   the rate (the watchdogs) do nothing. Each callback is a few Python lines: that, the executor's dispatch and
   the middleware are what is left.
-* ``composed``: ``dobc-launch --mode realtime --composed`` on ``--config`` at the rate (the loop itself).
+* ``composed``: ``dobc-launch --mode realtime --composed`` on ``--config`` at the rate (the loop itself);
+  ``--tree DIR`` adds ``composed@tree``, the same with another source tree first on PYTHONPATH.
 
 Both run under ``chrt -f PRIO`` when ``--chrt`` is given, interleaved, ``--repeats`` times, the order reversed
 every other repeat. From outside each
