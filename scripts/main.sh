@@ -6,9 +6,9 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 DURATION="${1:-25}"
 [ -x .venv/bin/python ] || python3 -m venv .venv
-# pip older than 23.1 (Debian's python3.11 venv has 23.0.1) installs a setup.py project without a wheel and then
-# honours setup.cfg's install_scripts (the colcon layout ros2 run uses: .venv/lib/dobc_ros/), so dobc-launch is not in
-# .venv/bin: upgrade pip where an index is reachable, and ask for the PEP 517 (wheel) build either way
+# pip older than 23.1 (Debian's python3.11 venv has 23.0.1) installed this project without a wheel before it had a
+# pyproject.toml, honouring setup.cfg's install_scripts (the colcon layout: .venv/lib/dobc_ros/), so dobc-launch was
+# not in .venv/bin; pyproject.toml fixes that for every pip, the upgrade and --use-pep517 say it here as well
 .venv/bin/pip install --quiet --upgrade pip || true
 .venv/bin/pip install --quiet --use-pep517 '.[ros,bag]'
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
