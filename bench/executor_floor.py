@@ -208,8 +208,9 @@ def main(argv: list[str] | None = None) -> int:
             tree_path = str(a.tree.resolve()) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
             cmds["composed@tree"] = (composed, find, env | {"PYTHONPATH": tree_path})
         for rep in range(a.repeats):
-            # the order alternates between repeats: with a fixed order the variant run last (the tree's) came out
-            # 5-10 % slower whatever its code (an A/A set, docs/PERFORMANCE.md, the clock-read re-measurement)
+            # the order alternates between repeats: with a fixed order the variant run last, the tree's, came out
+            # 5-10 % slower whatever its code (an A/A set, docs/PERFORMANCE.md, the clock-read re-measurement; its
+            # place and its tree not separated): alternating takes out the place's part
             order = list(cmds) if rep % 2 == 0 else list(reversed(cmds))
             for name in order:
                 cmd, pattern, run_env = cmds[name]
