@@ -25,8 +25,8 @@ from typing import Any
 from dobc_ros.procs import Procs as _Procs
 from dobc_ros.procs import wait_for
 
-__all__ = ["CONFIG", "HALT_POLL", "NODES", "ROOT", "Procs", "config_with", "guest_halt_poll", "header", "log_time", "machine", "node_cmd",
-           "percentiles", "ros_env", "stats", "timed", "wait_for"]
+__all__ = ["CONFIG", "HALT_POLL", "NODES", "ROOT", "Procs", "config_with", "cpu_seconds", "cpu_ticks", "guest_halt_poll", "header",
+           "log_time", "machine", "node_cmd", "percentiles", "ros_env", "stats", "steal_pct", "timed", "wait_for"]
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "config" / "paper_sec5_working.yaml"
@@ -101,6 +101,34 @@ def percentiles(values: Sequence[float]) -> dict[str, float]:
     if a.size == 0:
         return {"p50": float("nan"), "p99": float("nan"), "max": float("nan")}
     return {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)), "max": float(a.max())}
+
+
+CLK_TCK = os.sysconf("SC_CLK_TCK")
+
+
+def cpu_seconds(pid: int, tid: int | None = None) -> float:
+    """utime + stime [s] of process ``pid``, or of its thread ``tid`` (0 if it is gone)."""
+    path = f"/proc/{pid}/stat" if tid is None else f"/proc/{pid}/task/{tid}/stat"
+    try:
+        fields = Path(path).read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / CLK_TCK
+
+
+def cpu_ticks() -> tuple[int, int]:
+    """(steal, total) jiffies of all CPUs from /proc/stat; (0, 0) where there is none."""
+    try:
+        fields = [int(v) for v in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:9]]
+    except (OSError, ValueError):
+        return 0, 0
+    return fields[7], sum(fields)
+
+
+def steal_pct(before: tuple[int, int], after: tuple[int, int]) -> float:
+    """Share [%] of all CPU time over the interval that the hypervisor took (steal)."""
+    total = after[1] - before[1]
+    return 100.0 * (after[0] - before[0]) / total if total > 0 else 0.0
 
 
 #: the guest's halt-polling limit [ns] of Linux's cpuidle-haltpoll driver (a KVM guest; absent elsewhere)

@@ -31,7 +31,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import glob
 import json
 import os
 import re
@@ -43,7 +42,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from _common import CONFIG, config_with, guest_halt_poll, header, ros_env
+from _common import CONFIG, config_with, cpu_seconds, cpu_ticks, guest_halt_poll, header, ros_env, steal_pct
 
 #: the loop's messages: topic -> number of JointState values (the Section 5 plant, n = 2 outputs, m = 2 inputs)
 SIZES = {"state": 4, "reference": 6, "disturbance_estimate": 2, "command": 2, "virtual_control": 2}
@@ -119,33 +118,19 @@ def child(rate: float, seconds: float) -> int:
     return 0
 
 
-def thread_cpu(pid: int) -> dict[int, int]:
-    """CPU [clock ticks] of every thread of ``pid`` (utime + stime)."""
-    out = {}
-    for task in glob.glob(f"/proc/{pid}/task/*"):
-        try:
-            fields = Path(task, "stat").read_text().rsplit(")", 1)[1].split()
-            out[int(Path(task).name)] = int(fields[11]) + int(fields[12])
-        except (OSError, IndexError, ValueError):
-            continue
-    return out
-
-
-def steal_share(a: list[int], b: list[int]) -> float:
-    """The hypervisor's steal between two /proc/stat cpu lines [%]."""
-    d = [y - x for x, y in zip(a, b)]
-    return 100.0 * d[7] / max(sum(d), 1)
-
-
-def cpu_line() -> list[int]:
-    return [int(v) for v in Path("/proc/stat").read_text().splitlines()[0].split()[1:]]
+def thread_cpu(pid: int) -> dict[int, float]:
+    """CPU [s] of every thread of ``pid`` (utime + stime), by thread id."""
+    try:
+        tids = [int(t) for t in os.listdir(f"/proc/{pid}/task")]
+    except OSError:
+        return {}
+    return {tid: cpu_seconds(pid, tid) for tid in tids}
 
 
 def measure(cmd: list[str], env: dict[str, str], find: str | None, settle: float, window: float, rate: float
             ) -> dict[str, Any]:
     """Run ``cmd``; after ``settle`` s, the CPU per nominal sample of its main thread and other threads over ``window`` s.
     ``find``: the measured process is the one whose command line matches this pattern (else ``cmd`` itself)."""
-    hz = os.sysconf("SC_CLK_TCK")
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         time.sleep(settle)
@@ -153,19 +138,19 @@ def measure(cmd: list[str], env: dict[str, str], find: str | None, settle: float
         if find is not None:
             found = subprocess.run(["pgrep", "-f", find], capture_output=True, text=True).stdout.split()
             pid = int(found[0]) if found else proc.pid
-        a, sa = thread_cpu(pid), cpu_line()
+        a, sa = thread_cpu(pid), cpu_ticks()
         time.sleep(window)
-        b, sb = thread_cpu(pid), cpu_line()
+        b, sb = thread_cpu(pid), cpu_ticks()
         out = proc.communicate(timeout=120)[0]
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    d = {tid: b[tid] - a[tid] for tid in b if tid in a}
-    per_sample = 1e6 / hz / (rate * window)
+    d = {tid: b[tid] - a[tid] for tid in b if tid in a and b[tid] >= a[tid]}  # a thread gone in between reads as 0
+    per_sample = 1e6 / (rate * window)
     main = d.get(pid, 0) * per_sample
     others = (sum(d.values()) - d.get(pid, 0)) * per_sample
-    return dict(main_us=main, other_us=others, main_share_of_period=main * rate * 1e-6, steal_pct=steal_share(sa, sb),
+    return dict(main_us=main, other_us=others, main_share_of_period=main * rate * 1e-6, steal_pct=steal_pct(sa, sb),
                 code=proc.returncode, tail=out.strip().splitlines()[-3:])
 
 

@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from _common import guest_halt_poll, header
+from _common import cpu_ticks, guest_halt_poll, header, steal_pct
 
 
 def lateness(rate: float, seconds: float, spin: bool = False) -> np.ndarray:
@@ -43,21 +43,6 @@ def lateness(rate: float, seconds: float, spin: bool = False) -> np.ndarray:
         late[i] = time.monotonic_ns() - deadline
         deadline += period
     return late / 1e6
-
-
-def cpu_ticks() -> tuple[int, int]:
-    """(steal, total) jiffies of all CPUs from /proc/stat; (0, 0) where there is none."""
-    try:
-        fields = [int(v) for v in Path("/proc/stat").read_text().split("\n", 1)[0].split()[1:9]]
-    except (OSError, ValueError):
-        return 0, 0
-    return fields[7], sum(fields)
-
-
-def steal_pct(before: tuple[int, int], after: tuple[int, int]) -> float:
-    """Share [%] of all CPU time over the interval that the hypervisor took (steal)."""
-    total = after[1] - before[1]
-    return 100.0 * (after[0] - before[0]) / total if total > 0 else 0.0
 
 
 def figures(late: np.ndarray, period_ms: float) -> dict[str, float]:

@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import re
 import statistics
 import tempfile
@@ -42,23 +41,11 @@ import time
 from pathlib import Path
 from typing import Any
 
-from _common import CONFIG, ForeignParticipant, config_with, header, ros_env
+from _common import CONFIG, ForeignParticipant, config_with, cpu_seconds, header, ros_env
 
 from dobc_ros.launcher import Launch
 
-CLK_TCK = os.sysconf("SC_CLK_TCK")
 TRIP = re.compile(r"status: (no |.*stale|.*missing)")
-
-
-def cpu_seconds(pid: int) -> float:
-    """utime + stime of a process [s] (0 if it is gone)."""
-    try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    except OSError:
-        return 0.0
-    return (int(fields[11]) + int(fields[12])) / CLK_TCK
-
-
 
 
 class DiagnosticsListener(ForeignParticipant):
