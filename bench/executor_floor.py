@@ -23,9 +23,14 @@ every other repeat. From outside each
 process (``/proc/PID/task/*/stat``, over a ``--window`` s window after ``--settle`` s), the CPU of its main
 thread and of all its other threads, per nominal sample [us]; and the main thread's share of one period.
 
+``--perf`` also samples each process's main thread over the same window with Linux ``perf record -e cpu-clock``
+(a software clock: no hardware counters needed, none exist in this KVM guest; the process is not stopped, unlike
+py-spy's native mode) and splits its CPU per sample by the library the sampled instruction was in
+(:func:`library_group`: the Python interpreter, numpy, ROS 2 + Fast DDS, the C/C++ runtime, the kernel).
+
 Usage::
 
-    python bench/executor_floor.py [--rate 1000] [--repeats 3] [--chrt 20] [--haltpoll NS] [--tree DIR] [--json OUT]
+    python bench/executor_floor.py [--rate 1000] [--repeats 3] [--chrt 20] [--haltpoll NS] [--tree DIR] [--perf] [--json OUT]
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ import argparse
 import json
 import os
 import re
+import shutil
 import statistics
 import subprocess
 import sys
@@ -44,6 +50,17 @@ from typing import Any
 
 from _common import CONFIG, config_with, cpu_seconds, cpu_ticks, guest_halt_poll, header, ros_env, steal_pct
 
+#: library groups of ``--perf``, by a pattern of the shared object's file name, first match wins; unmatched: "other"
+LIBRARY_GROUPS = (
+    ("python", re.compile(r"^(libpython|python3)")),
+    ("numpy", re.compile(r"^(_multiarray|_umath|_pocketfft|_generator|libscipy_openblas|libopenblas|numpy)")),
+    ("ROS 2 + Fast DDS", re.compile(r"^(libfastdds|libfastrtps|libfastcdr|librmw|librcl|librcutils|libtracetools"
+                                    r"|librosidl|_rclpy|lib\w+__rosidl|libament|librcpputils|libyaml)")),
+    ("C/C++ runtime", re.compile(r"^(libc\.|libc-|libstdc\+\+|libm\.|libm-|libgcc|ld-linux|libpthread)")),
+    ("kernel", re.compile(r"^\[(kernel|vdso)")),
+)
+#: perf's sampling frequency of ``--perf`` [Hz of the thread's CPU time]
+PERF_HZ = 1999
 #: the loop's messages: topic -> number of JointState values (the Section 5 plant, n = 2 outputs, m = 2 inputs)
 SIZES = {"state": 4, "reference": 6, "disturbance_estimate": 2, "command": 2, "virtual_control": 2}
 
@@ -118,6 +135,32 @@ def child(rate: float, seconds: float) -> int:
     return 0
 
 
+def library_group(dso: str) -> str:
+    """The ``--perf`` group of a shared object as ``perf report --sort dso`` names it (:data:`LIBRARY_GROUPS`)."""
+    name = os.path.basename(dso.strip())
+    return next((group for group, pattern in LIBRARY_GROUPS if pattern.search(name)), "other")
+
+
+def parse_perf_dso(report: str) -> dict[str, int]:
+    """Samples by shared object from ``perf report --sort dso --stdio -n`` (lines ``<pct>% <samples> <dso>``)."""
+    out: dict[str, int] = {}
+    for line in report.splitlines():
+        m = re.match(r"\s*[\d.]+%\s+(\d+)\s+(\S.*?)\s*$", line)
+        if m and not line.lstrip().startswith("#"):
+            out[m.group(2)] = out.get(m.group(2), 0) + int(m.group(1))
+    return out
+
+
+def perf_split(data: Path) -> dict[str, int]:
+    """Samples by :func:`library_group` of a ``perf record`` file (empty when perf cannot read it)."""
+    rep = subprocess.run(["perf", "report", "-i", str(data), "--sort", "dso", "--stdio", "-n"],
+                         capture_output=True, text=True)
+    groups: dict[str, int] = {}
+    for dso, n in parse_perf_dso(rep.stdout).items():
+        groups[library_group(dso)] = groups.get(library_group(dso), 0) + n
+    return groups
+
+
 def thread_cpu(pid: int) -> dict[int, float]:
     """CPU [s] of every thread of ``pid`` (utime + stime), by thread id."""
     try:
@@ -127,10 +170,11 @@ def thread_cpu(pid: int) -> dict[int, float]:
     return {tid: cpu_seconds(pid, tid) for tid in tids}
 
 
-def measure(cmd: list[str], env: dict[str, str], find: str | None, settle: float, window: float, rate: float
-            ) -> dict[str, Any]:
+def measure(cmd: list[str], env: dict[str, str], find: str | None, settle: float, window: float, rate: float,
+            perf_dir: Path | None = None) -> dict[str, Any]:
     """Run ``cmd``; after ``settle`` s, the CPU per nominal sample of its main thread and other threads over ``window`` s.
-    ``find``: the measured process is the one whose command line matches this pattern (else ``cmd`` itself)."""
+    ``find``: the measured process is the one whose command line matches this pattern (else ``cmd`` itself);
+    ``perf_dir``: also ``perf record`` the main thread over the window (``perf_us``: us per sample by library group)."""
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         time.sleep(settle)
@@ -138,9 +182,16 @@ def measure(cmd: list[str], env: dict[str, str], find: str | None, settle: float
         if find is not None:
             found = subprocess.run(["pgrep", "-f", find], capture_output=True, text=True).stdout.split()
             pid = int(found[0]) if found else proc.pid
+        data = perf_dir / f"perf-{pid}.data" if perf_dir is not None else None
+        rec = (subprocess.Popen(["perf", "record", "-q", "-e", "cpu-clock", "-F", str(PERF_HZ), "-t", str(pid), "-o",
+                                 str(data), "--", "sleep", str(window)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+               if data is not None else None)
         a, sa = thread_cpu(pid), cpu_ticks()
         time.sleep(window)
         b, sb = thread_cpu(pid), cpu_ticks()
+        ended_early = proc.poll() is not None or pid not in b  # gone before the window's end: no figure
+        if rec is not None:
+            rec.wait(timeout=30)
         out = proc.communicate(timeout=120)[0]
     finally:
         if proc.poll() is None:
@@ -150,8 +201,25 @@ def measure(cmd: list[str], env: dict[str, str], find: str | None, settle: float
     per_sample = 1e6 / (rate * window)
     main = d.get(pid, 0) * per_sample
     others = (sum(d.values()) - d.get(pid, 0)) * per_sample
-    return dict(main_us=main, other_us=others, main_share_of_period=main * rate * 1e-6, steal_pct=steal_pct(sa, sb),
-                code=proc.returncode, tail=out.strip().splitlines()[-3:])
+    r = dict(main_us=main, other_us=others, main_share_of_period=main * rate * 1e-6, steal_pct=steal_pct(sa, sb),
+             code=proc.returncode, tail=out.strip().splitlines()[-3:], ended_early=ended_early)
+    if data is not None:
+        samples = perf_split(data) if data.exists() else {}
+        r["perf_samples"] = samples
+        r["perf_us"] = {g: n / PERF_HZ * per_sample for g, n in samples.items()}  # each sample: 1/PERF_HZ s of CPU
+    return r
+
+
+def print_perf_table(rows: dict[str, list[dict[str, Any]]]) -> None:
+    """``--perf``: the main thread's CPU per sample by library group, median over the repeats, per process."""
+    groups = [g for g, _ in LIBRARY_GROUPS] + ["other"]
+    print("\n| main thread, us/sample by library (perf, median of the repeats) | " + " | ".join(groups) + " | sum | /proc |")
+    print("|---" * (len(groups) + 3) + "|")
+    for name, rs in [(n, rs) for n, rs in rows.items() if rs]:
+        med = {g: statistics.median(r.get("perf_us", {}).get(g, 0.0) for r in rs) for g in groups}
+        total = statistics.median(sum(r.get("perf_us", {}).values()) for r in rs)
+        print(f"| {name} | " + " | ".join(f"{med[g]:.0f}" for g in groups)
+              + f" | {total:.0f} | {statistics.median(r['main_us'] for r in rs):.0f} |")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -168,8 +236,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--domain-id", type=int, default=221)
     ap.add_argument("--tree", type=Path, help="also the composed loop of this source tree (first on PYTHONPATH): "
                     "'composed@tree', e.g. a git archive of another commit")
+    ap.add_argument("--perf", action="store_true", help="split each main thread's CPU by library with Linux perf "
+                    "(cpu-clock sampling; needs perf and root or perf_event_paranoid <= 1)")
     ap.add_argument("--json", type=Path)
     a = ap.parse_args(argv)
+    if a.perf and shutil.which("perf") is None:
+        print("executor_floor: --perf needs Linux perf on PATH (linux-perf / linux-tools)", file=sys.stderr)
+        return 2
     if a.role == "child":
         return child(a.rate, a.seconds)
     header(f"executor_floor: {a.rate:g} Hz, {a.repeats} repeats, window {a.window:g} s after {a.settle:g} s"
@@ -199,22 +272,32 @@ def main(argv: list[str] | None = None) -> int:
             order = list(cmds) if rep % 2 == 0 else list(reversed(cmds))
             for name in order:
                 cmd, pattern, run_env = cmds[name]
-                r = measure(cmd, run_env, pattern, a.settle, a.window, a.rate)
+                r = measure(cmd, run_env, pattern, a.settle, a.window, a.rate, Path(tmp) if a.perf else None)
                 rows[name].append(r)
                 ticks = next((m.group(0) for line in r["tail"] for m in [re.search(r"\d+ (steps|ticks).*", line)] if m), "")
+                if r["ended_early"]:
+                    print(f"repeat {rep + 1} {name}: ended before the window's end (exit {r['code']}), not counted: "
+                          f"{' / '.join(r['tail'])[-300:]}", flush=True)
+                    continue
                 print(f"repeat {rep + 1} {name}: main thread {r['main_us']:.0f} us/sample ({100 * r['main_share_of_period']:.0f} % "
                       f"of a period), other threads {r['other_us']:.0f} us/sample, steal {r['steal_pct']:.2f} %, exit {r['code']}; "
                       f"{ticks}", flush=True)
     print("\n| process | main thread [us/sample] min / median / max | other threads [us/sample] median | main thread, share of a period (median) |")
     print("|---|---|---|---|")
-    for name, rs in rows.items():
+    whole = {name: [r for r in rs if not r["ended_early"]] for name, rs in rows.items()}  # the figures: whole windows only
+    for name in [n for n, rs in whole.items() if not rs]:
+        print(f"| {name} | no run lasted the window | | |")
+    for name, rs in [(n, rs) for n, rs in whole.items() if rs]:
         m = sorted(r["main_us"] for r in rs)
         print(f"| {name} | {m[0]:.0f} / {statistics.median(m):.0f} / {m[-1]:.0f} | {statistics.median(r['other_us'] for r in rs):.0f} | "
               f"{100 * statistics.median(r['main_share_of_period'] for r in rs):.0f} % |")
     for name in [n for n in rows if n.startswith("composed")]:
-        ratio = [c["main_us"] / f["main_us"] for c, f in zip(rows[name], rows["floor"]) if f["main_us"] > 0]
+        ratio = [c["main_us"] / f["main_us"] for c, f in zip(rows[name], rows["floor"])  # per repeat, both runs whole
+                 if f["main_us"] > 0 and not (c["ended_early"] or f["ended_early"])]
         if ratio:
             print(f"\n{name} / floor, main thread, per repeat: {[round(x, 2) for x in ratio]}, median {statistics.median(ratio):.2f}")
+    if a.perf:
+        print_perf_table(whole)
     if a.json:
         a.json.write_text(json.dumps(dict(rows=rows, argv=sys.argv[1:]), indent=1))
     return 0

@@ -6,7 +6,9 @@ multi-process ones use a ROS_DOMAIN_ID in 200-230 (the benchmarks' range).
 
 from __future__ import annotations
 
+import importlib
 import json
+import shutil
 import subprocess
 import sys
 
@@ -141,6 +143,69 @@ def test_host_wakeup_smoke(tmp_path, mode):
 
 
 @pytest.mark.timeout(300)
+def _bench_module(name: str):
+    """A bench script imported as a module (for its pure functions; bench/ is not a package)."""
+    sys.path.insert(0, str(BENCH))
+    try:
+        return importlib.import_module(name)
+    finally:
+        sys.path.remove(str(BENCH))
+
+
+def _perf_usable() -> bool:
+    """Linux perf is on PATH and may sample here (root, or perf_event_paranoid low enough)."""
+    return shutil.which("perf") is not None and subprocess.run(
+        ["perf", "stat", "-e", "cpu-clock", "true"], capture_output=True).returncode == 0
+
+
+def test_executor_floor_library_groups():
+    executor_floor = _bench_module("executor_floor")
+    report = """# Samples: 8K of event 'cpu-clock'
+#
+# Overhead       Samples  Shared Object
+# ........  ............  .....................
+#
+    56.83%          5094  libpython3.11.so.1.0
+    15.21%          1363  _multiarray_umath.cpython-311-x86_64-linux-gnu.so
+     8.19%           734  libfastdds.so.3.2
+     6.10%           547  libc.so.6
+     4.80%           430  _rclpy_pybind11.cpython-311-x86_64-linux-gnu.so
+     3.78%           339  [kernel.kallsyms]
+     0.22%            20  _struct.cpython-311-x86_64-linux-gnu.so
+     0.07%             6  librmw_security_common.so
+"""
+    samples = executor_floor.parse_perf_dso(report)
+    assert samples["libpython3.11.so.1.0"] == 5094 and samples["[kernel.kallsyms]"] == 339 and len(samples) == 8, samples
+    groups = {dso: executor_floor.library_group(dso) for dso in samples}
+    assert groups == {"libpython3.11.so.1.0": "python", "_multiarray_umath.cpython-311-x86_64-linux-gnu.so": "numpy",
+                      "libfastdds.so.3.2": "ROS 2 + Fast DDS", "libc.so.6": "C/C++ runtime",
+                      "_rclpy_pybind11.cpython-311-x86_64-linux-gnu.so": "ROS 2 + Fast DDS", "[kernel.kallsyms]": "kernel",
+                      "_struct.cpython-311-x86_64-linux-gnu.so": "other", "librmw_security_common.so": "ROS 2 + Fast DDS"}, groups
+    assert executor_floor.library_group("/usr/lib/x86_64-linux-gnu/libstdc++.so.6.0.30") == "C/C++ runtime"
+
+
+def test_executor_floor_run_that_ends_early_is_marked():
+    """A process gone before the window's end (a diverged loop) is marked, not counted as 0 us per sample."""
+    executor_floor = _bench_module("executor_floor")
+    gone = executor_floor.measure([sys.executable, "-c", "pass"], {}, None, settle=0.3, window=0.3, rate=100)
+    assert gone["ended_early"] and gone["code"] == 0, gone
+    lasting = executor_floor.measure([sys.executable, "-c", "import time; time.sleep(1.5)"], {}, None, settle=0.2,
+                                     window=0.3, rate=100)
+    assert not lasting["ended_early"], lasting
+
+
+@pytest.mark.timeout(300)
+@pytest.mark.skipif(not _perf_usable(), reason="Linux perf is not usable here")
+def test_executor_floor_perf_smoke(tmp_path):
+    out = _run("executor_floor.py", "--rate", "200", "--seconds", "5", "--settle", "2.5", "--window", "1.5", "--repeats", "1",
+               "--perf", "--domain-id", DOMAIN, "--json", str(tmp_path / "f.json"))
+    assert "us/sample by library" in out, out
+    composed = json.loads((tmp_path / "f.json").read_text())["rows"]["composed"][0]
+    # the loop's own code runs in the interpreter: perf sees it there; perf's CPU and /proc's agree (10 ms ticks of /proc)
+    assert composed["perf_samples"].get("python", 0) > 0, composed
+    assert 0.5 < sum(composed["perf_us"].values()) / composed["main_us"] < 1.5, composed
+
+
 def test_executor_floor_smoke(tmp_path):
     out = _run("executor_floor.py", "--rate", "100", "--seconds", "3", "--settle", "2", "--window", "1", "--repeats", "1",
                "--domain-id", DOMAIN, "--json", str(tmp_path / "f.json"))
