@@ -85,7 +85,7 @@ class LifecycleClient:
     """
 
     def __init__(self, session: RosSession, node: str, timeout: float = DEFAULT_TIMEOUT) -> None:
-        from lifecycle_msgs.srv import ChangeState, GetAvailableTransitions, GetState  # type: ignore[import-untyped]
+        from lifecycle_msgs.srv import ChangeState, GetAvailableTransitions, GetState
 
         self.session = session
         self.name = absolute_name(node, "node")
@@ -119,7 +119,7 @@ class LifecycleClient:
 
     def change(self, transition: Transition) -> bool:
         """Request ``transition``; True if the node completed it."""
-        from lifecycle_msgs.msg import Transition as TransitionMsg  # type: ignore[import-untyped]
+        from lifecycle_msgs.msg import Transition as TransitionMsg
         from lifecycle_msgs.srv import ChangeState
 
         request = ChangeState.Request(transition=TransitionMsg(id=transition.id, label=transition.label))

@@ -16,12 +16,13 @@ def _run(*args):
 
 @pytest.mark.skipif(shutil.which("ruff") is None and _run("ruff", "--version").returncode != 0, reason="ruff not installed")
 def test_ruff_clean():
-    p = _run("ruff", "check", "dobc_ros", "msg_tools", "test", "bench", "launch", "examples", "setup.py")
+    p = _run("ruff", "check", "dobc_ros", "msg_tools", "test", "bench", "launch", "examples", "docs", "setup.py")
     assert p.returncode == 0, p.stdout + p.stderr
 
 
-def test_mypy_core_clean():
-    p = _run("mypy", "dobc_ros/core")
+def test_mypy_clean():
+    """The package and its tools (the generated ROS 2 message modules are typed as Any: setup.cfg)."""
+    p = _run("mypy", "dobc_ros", "msg_tools")
     assert p.returncode == 0, p.stdout + p.stderr
 
 

@@ -532,9 +532,9 @@ def section_working(quick: bool, jobs: int, plots: bool) -> dict:
           f" {'max|u|':>14s} {'||W|| min..max':>14s}")
     for k in labels:
         m = runs[k]
-        r1 = "[%.3f, %.3f]" % (m["emin5s"][0], m["emax5s"][0])
-        r2 = "[%.3f, %.3f]" % (m["emin5s"][1], m["emax5s"][1])
-        wr = "%.3f..%.3f" % (m["wmin"], m["wmax"])
+        r1 = "[{:.3f}, {:.3f}]".format(m["emin5s"][0], m["emax5s"][0])
+        r2 = "[{:.3f}, {:.3f}]".format(m["emin5s"][1], m["emax5s"][1])
+        wr = "{:.3f}..{:.3f}".format(m["wmin"], m["wmax"])
         print(f"  {k:28s} {r1:>20s} {r2:>20s} {f3(m['mean5']):>16s} {f3(m['umax']):>14s} {wr:>14s}")
     for k in labels:
         m = runs[k]
@@ -617,9 +617,13 @@ def plot_literal(res: dict, nosat: dict) -> None:
     d = nosat["data"]
     ax[2].plot(d[:, 0], d[:, 15:17], ":", color="k", lw=1)
     ax[0].set_ylabel("e = yd - y")
-    ax[1].set_ylabel("demand v"); ax[1].set_yscale("symlog", linthresh=2)
-    ax[2].set_ylabel("Dhat"); ax[2].set_yscale("symlog", linthresh=1)
-    ax[3].set_ylabel("det G(x)"); ax[3].set_xlabel("t [s]"); ax[3].set_yscale("symlog", linthresh=0.01)
+    ax[1].set_ylabel("demand v")
+    ax[1].set_yscale("symlog", linthresh=2)
+    ax[2].set_ylabel("Dhat")
+    ax[2].set_yscale("symlog", linthresh=1)
+    ax[3].set_ylabel("det G(x)")
+    ax[3].set_xlabel("t [s]")
+    ax[3].set_yscale("symlog", linthresh=0.01)
     for a_ in ax[:3]:
         a_.legend(fontsize=7, ncol=2)
     ax[1].axhspan(-2, 1.8, color="0.85", label="band of u1")
@@ -634,7 +638,9 @@ def plot_reference(ra: dict) -> None:
     plt = _plt()
     t = ra["t"]
     fig, ax = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
-    ax[0].plot(t, ra["det"]); ax[0].axhline(0, color="k", lw=0.5); ax[0].set_ylabel("det G(yd, yd')")
+    ax[0].plot(t, ra["det"])
+    ax[0].axhline(0, color="k", lw=0.5)
+    ax[0].set_ylabel("det G(yd, yd')")
     ax[1].plot(t, ra["ustar"][:, 0], color="C0", label="u1*")
     ax[1].plot(t, ra["ustar"][:, 1], color="C1", label="u2*")
     ax[1].set_yscale("symlog", linthresh=2)
@@ -645,7 +651,9 @@ def plot_reference(ra: dict) -> None:
     ts = np.arange(0, DUR + 1e-9, 0.01)
     ax[2].plot(ts, shortfall(ts, LO0, HI0), label="printed band")
     ax[2].plot(ts, shortfall(ts, LO0 * np.array([15, 2.5]), HI0 * np.array([15, 2.5])), label="working band")
-    ax[2].set_ylabel("accel. shortfall"); ax[2].set_xlabel("t [s]"); ax[2].legend()
+    ax[2].set_ylabel("accel. shortfall")
+    ax[2].set_xlabel("t [s]")
+    ax[2].legend()
     ax[0].set_title("Along the reference: singular G, required input vs band")
     fig.tight_layout()
     fig.savefig(OUT / "fig_reference_path.png", dpi=90)
@@ -671,9 +679,15 @@ def plot_working(runs: dict) -> None:
         ax[3].plot(t, g("u")[:, 0], ls)
         ax[4].plot(t, g("u")[:, 1], ls)
         ax[5].plot(t, d[:, c.index("w_norm")], ls)
-    ax[0].legend(fontsize=7); ax[1].legend(fontsize=7); ax[2].legend(fontsize=7, ncol=2)
-    ax[2].set_ylabel("e1, e2"); ax[2].axhline(0.2, color="k", lw=0.5); ax[2].axhline(-0.3, color="k", lw=0.5)
-    ax[3].set_ylabel("u1 (applied)"); ax[4].set_ylabel("u2 (applied)"); ax[5].set_ylabel("||W||")
+    ax[0].legend(fontsize=7)
+    ax[1].legend(fontsize=7)
+    ax[2].legend(fontsize=7, ncol=2)
+    ax[2].set_ylabel("e1, e2")
+    ax[2].axhline(0.2, color="k", lw=0.5)
+    ax[2].axhline(-0.3, color="k", lw=0.5)
+    ax[3].set_ylabel("u1 (applied)")
+    ax[4].set_ylabel("u2 (applied)")
+    ax[5].set_ylabel("||W||")
     fig.suptitle("config/paper_sec5_working.yaml: analogues of Figs 1-6 (solid sampled 1 kHz, dashed continuous);"
                  " e panel lines at +0.2 / -0.3 = Fig. 3 range", fontsize=9)
     for a in ax[4:]:
