@@ -78,3 +78,32 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.xdist_group("live"))
             if reruns:
                 item.add_marker(pytest.mark.flaky(reruns=1, reruns_delay=2))
+
+
+#: the failed first attempts of rerun tests: (test id, phase, report text), printed at the end of the run
+_RERUN_CAUSES: list[tuple[str, str, str]] = []
+#: lines of each failed attempt's report kept in the summary (its end: the assertion and the captured output)
+RERUN_CAUSE_LINES = 80
+
+
+def pytest_runtest_logreport(report):
+    """Keep why a rerun test's first attempt failed: pytest-rerunfailures reports it as ``rerun`` and prints only
+    its name, so a rerun that then passes left no cause in the CI log (docs/RELIABILITY.md, "Reruns"). With xdist
+    the workers' reports reach this hook in the controller, their text intact."""
+    if report.outcome == "rerun":
+        text = report.longreprtext
+        for title, content in report.sections:
+            text += f"\n--- {title} ---\n{content}"
+        _RERUN_CAUSES.append((report.nodeid, report.when, text))
+
+
+def pytest_terminal_summary(terminalreporter):
+    """After the summary: the failed first attempt of every rerun test, the last lines of its report."""
+    if not _RERUN_CAUSES:
+        return
+    terminalreporter.section("why the reruns ran: the failed first attempts")
+    for nodeid, when, text in _RERUN_CAUSES:
+        lines = text.splitlines()
+        terminalreporter.write_line(f"{nodeid} ({when}; last {min(len(lines), RERUN_CAUSE_LINES)} of {len(lines)} lines):")
+        for line in lines[-RERUN_CAUSE_LINES:]:
+            terminalreporter.write_line(f"    {line}")
