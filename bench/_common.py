@@ -15,6 +15,7 @@ import os
 import platform
 import re
 import statistics
+import subprocess
 import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -25,12 +26,63 @@ from typing import Any
 from dobc_ros.procs import Procs as _Procs
 from dobc_ros.procs import wait_for
 
-__all__ = ["CONFIG", "HALT_POLL", "NODES", "ROOT", "Procs", "config_with", "cpu_seconds", "cpu_ticks", "guest_halt_poll", "header",
-           "log_time", "machine", "node_cmd", "percentiles", "ros_env", "stats", "steal_pct", "timed", "wait_for"]
+__all__ = ["CONFIG", "HALT_POLL", "LIBRARY_GROUPS", "NODES", "PERF_HZ", "ROOT", "Procs", "config_with", "cpu_seconds", "cpu_ticks",
+           "guest_halt_poll", "header", "library_group", "log_time", "machine", "node_cmd", "parse_perf_dso", "percentiles",
+           "perf_record", "perf_split", "ros_env", "stats", "steal_pct", "timed", "wait_for"]
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "config" / "paper_sec5_working.yaml"
 NODES = ("plant_simulator", "disturbance_observer", "adaptive_fuzzy_controller", "reference_generator")
+
+
+#: library groups of a perf profile (``--perf`` of executor_floor and profile_nodes), by a pattern of the shared
+#: object's file name, first match wins; unmatched: "other"
+LIBRARY_GROUPS = (
+    ("python", re.compile(r"^(libpython|python3)")),
+    ("numpy", re.compile(r"^(_multiarray|_umath|_pocketfft|_generator|libscipy_openblas|libopenblas|numpy)")),
+    ("ROS 2 + Fast DDS", re.compile(r"^(libfastdds|libfastrtps|libfastcdr|librmw|librcl|librcutils|libtracetools"
+                                    r"|librosidl|_rclpy|lib\w+__rosidl|libament|librcpputils|libyaml)")),
+    ("C/C++ runtime", re.compile(r"^(libc\.|libc-|libstdc\+\+|libm\.|libm-|libgcc|ld-linux|libpthread)")),
+    ("kernel", re.compile(r"^\[(kernel|vdso)")),
+)
+#: perf's sampling frequency [Hz of the thread's CPU time]
+PERF_HZ = 1999
+
+
+def perf_record(tid: int, data: Path, seconds: float, fifo: int = 0) -> subprocess.Popen[bytes]:
+    """Start ``perf record`` of thread ``tid`` (the main thread of a process: its pid) for ``seconds`` into ``data``:
+    the software clock ``cpu-clock`` at :data:`PERF_HZ` (no hardware counters needed; the thread is not stopped).
+    ``fifo``: perf itself under SCHED_FIFO at this priority (above SCHED_FIFO processes it records, or their
+    load delays its start while the window runs)."""
+    prefix = ["chrt", "-f", str(fifo)] if fifo else []
+    return subprocess.Popen(prefix + ["perf", "record", "-q", "-e", "cpu-clock", "-F", str(PERF_HZ), "-t", str(tid), "-o",
+                                      str(data), "--", "sleep", str(seconds)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+
+def library_group(dso: str) -> str:
+    """The group of a shared object as ``perf report --sort dso`` names it (:data:`LIBRARY_GROUPS`)."""
+    name = os.path.basename(dso.strip())
+    return next((group for group, pattern in LIBRARY_GROUPS if pattern.search(name)), "other")
+
+
+def parse_perf_dso(report: str) -> dict[str, int]:
+    """Samples by shared object from ``perf report --sort dso --stdio -n`` (lines ``<pct>% <samples> <dso>``)."""
+    out: dict[str, int] = {}
+    for line in report.splitlines():
+        m = re.match(r"\s*[\d.]+%\s+(\d+)\s+(\S.*?)\s*$", line)
+        if m and not line.lstrip().startswith("#"):
+            out[m.group(2)] = out.get(m.group(2), 0) + int(m.group(1))
+    return out
+
+
+def perf_split(data: Path) -> dict[str, int]:
+    """Samples by :func:`library_group` of a ``perf record`` file (empty when perf cannot read it)."""
+    rep = subprocess.run(["perf", "report", "-i", str(data), "--sort", "dso", "--stdio", "-n"],
+                         capture_output=True, text=True)
+    groups: dict[str, int] = {}
+    for dso, n in parse_perf_dso(rep.stdout).items():
+        groups[library_group(dso)] = groups.get(library_group(dso), 0) + n
+    return groups
 
 
 def machine() -> dict[str, Any]:

@@ -48,19 +48,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from _common import CONFIG, config_with, cpu_seconds, cpu_ticks, guest_halt_poll, header, ros_env, steal_pct
+from _common import CONFIG, LIBRARY_GROUPS, PERF_HZ, config_with, cpu_seconds, cpu_ticks, guest_halt_poll, header, perf_record, perf_split, ros_env, steal_pct
 
-#: library groups of ``--perf``, by a pattern of the shared object's file name, first match wins; unmatched: "other"
-LIBRARY_GROUPS = (
-    ("python", re.compile(r"^(libpython|python3)")),
-    ("numpy", re.compile(r"^(_multiarray|_umath|_pocketfft|_generator|libscipy_openblas|libopenblas|numpy)")),
-    ("ROS 2 + Fast DDS", re.compile(r"^(libfastdds|libfastrtps|libfastcdr|librmw|librcl|librcutils|libtracetools"
-                                    r"|librosidl|_rclpy|lib\w+__rosidl|libament|librcpputils|libyaml)")),
-    ("C/C++ runtime", re.compile(r"^(libc\.|libc-|libstdc\+\+|libm\.|libm-|libgcc|ld-linux|libpthread)")),
-    ("kernel", re.compile(r"^\[(kernel|vdso)")),
-)
-#: perf's sampling frequency of ``--perf`` [Hz of the thread's CPU time]
-PERF_HZ = 1999
 #: the loop's messages: topic -> number of JointState values (the Section 5 plant, n = 2 outputs, m = 2 inputs)
 SIZES = {"state": 4, "reference": 6, "disturbance_estimate": 2, "command": 2, "virtual_control": 2}
 
@@ -135,32 +124,6 @@ def child(rate: float, seconds: float) -> int:
     return 0
 
 
-def library_group(dso: str) -> str:
-    """The ``--perf`` group of a shared object as ``perf report --sort dso`` names it (:data:`LIBRARY_GROUPS`)."""
-    name = os.path.basename(dso.strip())
-    return next((group for group, pattern in LIBRARY_GROUPS if pattern.search(name)), "other")
-
-
-def parse_perf_dso(report: str) -> dict[str, int]:
-    """Samples by shared object from ``perf report --sort dso --stdio -n`` (lines ``<pct>% <samples> <dso>``)."""
-    out: dict[str, int] = {}
-    for line in report.splitlines():
-        m = re.match(r"\s*[\d.]+%\s+(\d+)\s+(\S.*?)\s*$", line)
-        if m and not line.lstrip().startswith("#"):
-            out[m.group(2)] = out.get(m.group(2), 0) + int(m.group(1))
-    return out
-
-
-def perf_split(data: Path) -> dict[str, int]:
-    """Samples by :func:`library_group` of a ``perf record`` file (empty when perf cannot read it)."""
-    rep = subprocess.run(["perf", "report", "-i", str(data), "--sort", "dso", "--stdio", "-n"],
-                         capture_output=True, text=True)
-    groups: dict[str, int] = {}
-    for dso, n in parse_perf_dso(rep.stdout).items():
-        groups[library_group(dso)] = groups.get(library_group(dso), 0) + n
-    return groups
-
-
 def thread_cpu(pid: int) -> dict[int, float]:
     """CPU [s] of every thread of ``pid`` (utime + stime), by thread id."""
     try:
@@ -183,9 +146,7 @@ def measure(cmd: list[str], env: dict[str, str], find: str | None, settle: float
             found = subprocess.run(["pgrep", "-f", find], capture_output=True, text=True).stdout.split()
             pid = int(found[0]) if found else proc.pid
         data = perf_dir / f"perf-{pid}.data" if perf_dir is not None else None
-        rec = (subprocess.Popen(["perf", "record", "-q", "-e", "cpu-clock", "-F", str(PERF_HZ), "-t", str(pid), "-o",
-                                 str(data), "--", "sleep", str(window)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-               if data is not None else None)
+        rec = perf_record(pid, data, window) if data is not None else None
         a, sa = thread_cpu(pid), cpu_ticks()
         time.sleep(window)
         b, sb = thread_cpu(pid), cpu_ticks()

@@ -10,6 +10,15 @@ Usage::
     python bench/profile_nodes.py --mode realtime --rate 1000 --executor events [--seconds 5] [--out DIR] [--composed]
 
 ``--composed`` profiles the one process of all four nodes (``dobc-launch --composed``).
+
+``--perf`` samples each node's main thread (where its callbacks run) with Linux perf instead (``cpu-clock``,
+:func:`_common.perf_record`: the process is not stopped, and native code is seen) and prints its CPU per
+nominal sample split by library (:data:`_common.LIBRARY_GROUPS`) beside the thread's CPU from /proc; with
+``--chrt PRIO`` every node process is switched to SCHED_FIFO PRIO once started (``chrt -a -f -p``, root),
+``--haltpoll NS`` sets the guest's halt polling during the run, ``--transport`` is dobc-launch's::
+
+    python bench/profile_nodes.py --mode realtime --rate 500 --executor events --perf --chrt 20 --haltpoll 1000000 \
+        --transport udp-loopback
 """
 
 from __future__ import annotations
@@ -23,7 +32,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from _common import CONFIG, NODES, config_with, header, ros_env
+from _common import CONFIG, LIBRARY_GROUPS, NODES, PERF_HZ, config_with, cpu_seconds, guest_halt_poll, header, perf_record, perf_split, ros_env
 
 from dobc_ros.launcher import COMPOSED, Launch
 
@@ -45,6 +54,62 @@ def summarise(raw: Path, top: int) -> list[str]:
     return out
 
 
+def perf_profile(a: argparse.Namespace) -> int:
+    """``--perf``: each node's main thread over ``--seconds``, by library, in us per nominal sample."""
+    header(f"profile_nodes --perf: {a.mode}, rate {a.rate or 'as configured'}, {'composed' if a.composed else 'processes'}, "
+           f"transport {a.transport}{f', SCHED_FIFO {a.chrt}' if a.chrt else ''}"
+           f"{f', halt polling {a.haltpoll} ns' if a.haltpoll else ''}, {a.seconds:g} s after {a.settle:g} s")
+    if shutil.which("perf") is None:
+        print("profile_nodes: --perf needs Linux perf on PATH (linux-perf / linux-tools)", file=sys.stderr)
+        return 2
+    rate = float(a.rate) if a.rate else 1000.0
+    with tempfile.TemporaryDirectory(prefix="dobc-bench-perf-") as tmp, guest_halt_poll(a.haltpoll):
+        out = a.out or Path(tmp)
+        out.mkdir(parents=True, exist_ok=True)
+        params: dict[str, object] = dict(realtime_trigger="sample")
+        if a.rate:
+            params["control_rate"] = float(a.rate)
+        config = config_with(a.config, Path(tmp) / "rate.yaml", **params)
+        launch = Launch(str(config), a.mode, a.settle + a.seconds + 60.0, domain_id=a.domain_id, logdir=str(out),
+                        composed=a.composed, transport=a.transport)
+        names = [COMPOSED] if a.composed else list(NODES)
+        launch.env.update(ros_env(a.domain_id, a.executor))
+        rows: dict[str, tuple[dict[str, int], float]] = {}
+        try:
+            launch.start()
+            if a.chrt:
+                for n in names:
+                    subprocess.run(["chrt", "-a", "-f", "-p", str(a.chrt), str(launch.procs[n].pid)], check=True)
+            time.sleep(a.settle)
+            pids = {n: launch.procs[n].pid for n in names}
+            recs = {n: perf_record(pid, out / f"{n}.perf.data", a.seconds, a.chrt + 1 if a.chrt else 0) for n, pid in pids.items()}
+            before = {n: cpu_seconds(pid, pid) for n, pid in pids.items()}  # the main thread's, from /proc
+            for rec in recs.values():
+                rec.wait(a.seconds + 60)
+            cpu = {n: cpu_seconds(pid, pid) - before[n] for n, pid in pids.items()}
+            alive = {n: launch.procs[n].poll() is None for n in names}
+        finally:
+            launch.stop()
+        for n in names:
+            rows[n] = (perf_split(out / f"{n}.perf.data"), cpu[n])
+    per_sample = 1e6 / (rate * a.seconds)
+    groups = [g for g, _ in LIBRARY_GROUPS] + ["other"]
+    # shares, not perf's own microseconds: for a thread that runs in short bursts (one process per node) perf's
+    # cpu-clock counted 18-20 % less CPU than /proc over the same window (the composed thread, busy most of the time:
+    # 1-3 %), so the split is perf's and the total is /proc's
+    print("\n| node, main thread: share of its CPU by library (perf) | " + " | ".join(groups)
+          + " | CPU [us/sample] (/proc) | perf / proc | note |")
+    print("|---" * (len(groups) + 4) + "|")
+    for n, (samples, proc_cpu) in rows.items():
+        total = sum(samples.values())
+        share = {g: samples.get(g, 0) / total if total else 0.0 for g in groups}
+        note = "" if alive[n] else "ended during the window"
+        ratio = total / PERF_HZ / proc_cpu if proc_cpu else float("nan")
+        print(f"| {n} | " + " | ".join(f"{100 * share[g]:.0f} %" for g in groups)
+              + f" | {proc_cpu * per_sample:.0f} | {ratio:.2f} | {note} |")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", type=Path, default=CONFIG)
@@ -57,7 +122,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--domain-id", type=int, default=218)
     ap.add_argument("--out", type=Path, help="keep the raw py-spy files here")
     ap.add_argument("--composed", action="store_true", help="the four nodes in one process")
+    ap.add_argument("--perf", action="store_true", help="Linux perf (cpu-clock) of each main thread, by library, not py-spy")
+    ap.add_argument("--chrt", type=int, default=0, metavar="PRIO", help="SCHED_FIFO PRIO for every node process (root)")
+    ap.add_argument("--haltpoll", type=int, default=None, metavar="NS", help="guest halt polling during the run (root)")
+    ap.add_argument("--transport", choices=("default", "udp-loopback"), default="default")
     a = ap.parse_args(argv)
+    if a.perf:
+        return perf_profile(a)
     header(f"profile_nodes: {a.mode}, rate {a.rate or 'as configured'}, executor {a.executor}, {a.seconds:g} s of samples")
     pyspy = shutil.which("py-spy") or str(Path(sys.executable).parent / "py-spy")
     if not Path(pyspy).exists():

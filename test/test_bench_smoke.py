@@ -27,6 +27,21 @@ def _run(script: str, *args: str, timeout: float = 240) -> str:
     return p.stdout
 
 
+def _bench_module(name: str):
+    """A bench script imported as a module (for its pure functions; bench/ is not a package)."""
+    sys.path.insert(0, str(BENCH))
+    try:
+        return importlib.import_module(name)
+    finally:
+        sys.path.remove(str(BENCH))
+
+
+def _perf_usable() -> bool:
+    """Linux perf is on PATH and may sample here (root, or perf_event_paranoid low enough)."""
+    return shutil.which("perf") is not None and subprocess.run(
+        ["perf", "stat", "-e", "cpu-clock", "true"], capture_output=True).returncode == 0
+
+
 def test_sim_speed_smoke(tmp_path):
     out = _run("sim_speed.py", "--duration", "0.05", "--repeats", "1", "--ref-substeps", "2", "--workdir", str(tmp_path))
     assert "| dobc-sim simulate() |" in out and "| plain numpy loop |" in out
@@ -100,6 +115,17 @@ def test_profile_nodes_smoke():
     assert "plant_simulator" in out
 
 
+@pytest.mark.skipif(not _perf_usable(), reason="Linux perf is not usable here")
+def test_profile_nodes_perf_smoke():
+    out = _run("profile_nodes.py", "--mode", "realtime", "--rate", "200", "--settle", "2.5", "--seconds", "1.5", "--perf",
+               "--domain-id", DOMAIN)
+    rows = [line.split("|") for line in out.splitlines() if line.startswith("| ") and "%" in line]
+    assert sorted(r[1].strip() for r in rows) == sorted(["plant_simulator", "disturbance_observer", "adaptive_fuzzy_controller",
+                                                         "reference_generator"]), out
+    # every node's main thread was sampled (a perf / proc ratio, not nan) and spends some of it in the interpreter
+    assert all(float(r[-3]) > 0 and float(r[2].strip(" %")) > 0 for r in rows), out
+
+
 @pytest.mark.parametrize("storm,flood,ok", [(0.9, 0.95, True), (0.7, 0.95, False), (0.9, 0.79, False)])
 def test_faults_rate_judges_against_80_percent(tmp_path, storm, flood, ok):
     """bench/faults_rate.py on results like the fault tests write (its runs take minutes: docs/RELIABILITY.md has them):
@@ -143,23 +169,8 @@ def test_host_wakeup_smoke(tmp_path, mode):
 
 
 @pytest.mark.timeout(300)
-def _bench_module(name: str):
-    """A bench script imported as a module (for its pure functions; bench/ is not a package)."""
-    sys.path.insert(0, str(BENCH))
-    try:
-        return importlib.import_module(name)
-    finally:
-        sys.path.remove(str(BENCH))
-
-
-def _perf_usable() -> bool:
-    """Linux perf is on PATH and may sample here (root, or perf_event_paranoid low enough)."""
-    return shutil.which("perf") is not None and subprocess.run(
-        ["perf", "stat", "-e", "cpu-clock", "true"], capture_output=True).returncode == 0
-
-
-def test_executor_floor_library_groups():
-    executor_floor = _bench_module("executor_floor")
+def test_perf_library_groups():
+    common = _bench_module("_common")
     report = """# Samples: 8K of event 'cpu-clock'
 #
 # Overhead       Samples  Shared Object
@@ -174,14 +185,14 @@ def test_executor_floor_library_groups():
      0.22%            20  _struct.cpython-311-x86_64-linux-gnu.so
      0.07%             6  librmw_security_common.so
 """
-    samples = executor_floor.parse_perf_dso(report)
+    samples = common.parse_perf_dso(report)
     assert samples["libpython3.11.so.1.0"] == 5094 and samples["[kernel.kallsyms]"] == 339 and len(samples) == 8, samples
-    groups = {dso: executor_floor.library_group(dso) for dso in samples}
+    groups = {dso: common.library_group(dso) for dso in samples}
     assert groups == {"libpython3.11.so.1.0": "python", "_multiarray_umath.cpython-311-x86_64-linux-gnu.so": "numpy",
                       "libfastdds.so.3.2": "ROS 2 + Fast DDS", "libc.so.6": "C/C++ runtime",
                       "_rclpy_pybind11.cpython-311-x86_64-linux-gnu.so": "ROS 2 + Fast DDS", "[kernel.kallsyms]": "kernel",
                       "_struct.cpython-311-x86_64-linux-gnu.so": "other", "librmw_security_common.so": "ROS 2 + Fast DDS"}, groups
-    assert executor_floor.library_group("/usr/lib/x86_64-linux-gnu/libstdc++.so.6.0.30") == "C/C++ runtime"
+    assert common.library_group("/usr/lib/x86_64-linux-gnu/libstdc++.so.6.0.30") == "C/C++ runtime"
 
 
 def test_executor_floor_run_that_ends_early_is_marked():
