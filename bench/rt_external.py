@@ -33,7 +33,10 @@ tree first on PYTHONPATH, e.g. a ``git archive`` of an earlier commit; ``chrt=PR
 ``haltpoll=NS`` sets the guest's halt-polling limit (cpuidle-haltpoll, a KVM guest, root) for the run and
 restores it after; ``param.NAME=YAML`` sets a parameter in the config copy; ``record=1`` records a bag, as
 ``--record``, for that variant; ``transport=udp-loopback`` passes ``--transport udp-loopback`` to dobc-launch;
-any other KEY=VAL is an environment variable): variants are interleaved per repeat.
+``pin=NODE@CPUS+NODE@CPUS...`` pins each named node process, all its threads, to those CPUs (``taskset -a -p
+-c``) as soon as it is seen, before the loop starts (one process per node; ``NODE`` as in ``dobc_ros.nodes.NODE``,
+CPUS as taskset writes them without commas, e.g. ``1`` or ``0-1``); any other KEY=VAL is an environment
+variable): variants are interleaved per repeat.
 
 Usage::
 
@@ -165,7 +168,8 @@ def run_once(obs: Observer, config: Path, duration: float, domain_id: int, compo
     obs.reset()
     env = ros_env(domain_id)
     tree = env_extra.get("tree")
-    env.update({k: v for k, v in env_extra.items() if k not in ("tree", "chrt", "taskset", "record", "haltpoll", "transport") and not k.startswith("param.")})
+    env.update({k: v for k, v in env_extra.items() if k not in ("tree", "chrt", "taskset", "record", "haltpoll", "transport", "pin")
+                and not k.startswith("param.")})
     if tree:
         env["PYTHONPATH"] = tree + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     cmd = [LAUNCH, "--mode", "realtime", "--config", str(config), "--duration", str(duration), "--quiet",
@@ -175,13 +179,29 @@ def run_once(obs: Observer, config: Path, duration: float, domain_id: int, compo
         cmd = ["taskset", "-c", env_extra["taskset"], *cmd]
     if "chrt" in env_extra:  # SCHED_FIFO at this priority, inherited by every process and thread of the run
         cmd = ["chrt", "-f", env_extra["chrt"], *cmd]
+    pins = dict(spec.split("@", 1) for spec in env_extra["pin"].split("+")) if "pin" in env_extra else {}
     with guest_halt_poll(int(env_extra["haltpoll"]) if "haltpoll" in env_extra else None):
-        return _launch_and_watch(obs, cmd, env, duration, int(env_extra.get("chrt", "0")), during, record)
+        return _launch_and_watch(obs, cmd, env, duration, int(env_extra.get("chrt", "0")), during, record, pins)
+
+
+def pin_nodes(pins: dict[str, str]) -> dict[str, str]:
+    """Pin every node process of ``pins`` (node name -> CPUs) that runs now, all its threads; returns those not
+    found yet. Threads made later inherit the affinity of the thread that makes them."""
+    left = {}
+    for node, cpus in pins.items():
+        found = subprocess.run(["pgrep", "-f", f"dobc_ros\\.nodes\\.{node}( |$)"], capture_output=True, text=True).stdout.split()
+        if not found:
+            left[node] = cpus
+        for pid in found:
+            subprocess.run(["taskset", "-a", "-p", "-c", cpus, pid], capture_output=True, check=True)
+    return left
 
 
 def _launch_and_watch(obs: Observer, cmd: list[str], env: dict[str, str], duration: float, fifo: int,
-                      during: Callable[[float], None] | None, record: Path | None) -> dict[str, Any]:
-    """Start ``cmd`` (and the recorder), spin ``obs`` until it ends, reap it for its CPU time (see run_once)."""
+                      during: Callable[[float], None] | None, record: Path | None,
+                      pins: dict[str, str] | None = None) -> dict[str, Any]:
+    """Start ``cmd`` (and the recorder), spin ``obs`` until it ends, reap it for its CPU time (see run_once);
+    ``pins``: :func:`pin_nodes` until every one is pinned (an error if one is not seen within 10 s)."""
     set_fifo(fifo)
     load0 = os.getloadavg()[0]
     recorder = None if record is None else subprocess.Popen(
@@ -192,6 +212,12 @@ def _launch_and_watch(obs: Observer, cmd: list[str], env: dict[str, str], durati
     try:
         start = time.monotonic()
         end = start + duration + 90.0
+        left = dict(pins or {})
+        while left:
+            left = pin_nodes(left)
+            if left and time.monotonic() - start > 10.0:
+                raise RuntimeError(f"rt_external: no process to pin for {', '.join(left)}")
+            time.sleep(0.02)
         while proc.returncode is None and time.monotonic() < end:
             obs.spin(0.05 if during else 0.2)
             if during:
