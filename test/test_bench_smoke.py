@@ -148,6 +148,15 @@ def test_lockstep_cpu_smoke():
 
 
 @pytest.mark.timeout(300)
+def test_rt_external_pin_variant_smoke(tmp_path):
+    """The pin= variant finds and pins every named node process (it raises when one is not seen within 10 s)."""
+    out = _run("rt_external.py", "--layouts", "processes", "--rates", "100", "--duration", "1.5", "--repeats", "1",
+               "--skip", "0.5", "--transient", "0.5", "--domain-id", DOMAIN,
+               "--variant", "pinned:pin=plant_simulator@0+adaptive_fuzzy_controller@0+disturbance_observer@0-1",
+               "--json", str(tmp_path / "rt.json"))
+    assert "| pinned processes 100 | 1 (1) |" in out, out
+
+
 def test_rt_external_variant_with_parameter_and_recorder_smoke(tmp_path):
     out = _run("rt_external.py", "--layouts", "composed", "--rates", "100", "--duration", "1.5", "--repeats", "1",
                "--skip", "0.5", "--transient", "0.5", "--domain-id", DOMAIN, "--set", "time_mode=realtime",
