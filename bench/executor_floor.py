@@ -26,7 +26,7 @@ thread and of all its other threads, per nominal sample [us]; and the main threa
 ``--perf`` also samples each process's main thread over the same window with Linux ``perf record -e cpu-clock``
 (a software clock: no hardware counters needed, none exist in this KVM guest; the process is not stopped, unlike
 py-spy's native mode) and splits its CPU per sample by the library the sampled instruction was in
-(:func:`library_group`: the Python interpreter, numpy, ROS 2 + Fast DDS, the C/C++ runtime, the kernel).
+(:func:`_common.library_group`: the Python interpreter, numpy, ROS 2 + Fast DDS, the C/C++ runtime, the kernel).
 
 Usage::
 
