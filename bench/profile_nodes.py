@@ -95,8 +95,8 @@ def perf_profile(a: argparse.Namespace) -> int:
     per_sample = 1e6 / (rate * a.seconds)
     groups = [g for g, _ in LIBRARY_GROUPS] + ["other"]
     # shares, not perf's own microseconds: for a thread that runs in short bursts (one process per node) perf's
-    # cpu-clock counted 18-20 % less CPU than /proc over the same window (the composed thread, busy most of the time:
-    # 1-3 %), so the split is perf's and the total is /proc's
+    # cpu-clock counted 15-20 % less CPU than /proc over the same window (the composed thread, busy most of the time:
+    # within 5 % in 21 of 22 runs), so the split is perf's and the total is /proc's
     print("\n| node, main thread: share of its CPU by library (perf) | " + " | ".join(groups)
           + " | CPU [us/sample] (/proc) | perf / proc | note |")
     print("|---" * (len(groups) + 4) + "|")
