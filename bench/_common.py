@@ -81,7 +81,8 @@ def perf_split(data: Path) -> dict[str, int]:
                          capture_output=True, text=True)
     groups: dict[str, int] = {}
     for dso, n in parse_perf_dso(rep.stdout).items():
-        groups[library_group(dso)] = groups.get(library_group(dso), 0) + n
+        group = library_group(dso)
+        groups[group] = groups.get(group, 0) + n
     return groups
 
 

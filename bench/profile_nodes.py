@@ -15,7 +15,8 @@ Usage::
 :func:`_common.perf_record`: the process is not stopped, and native code is seen) and prints its CPU per
 nominal sample split by library (:data:`_common.LIBRARY_GROUPS`) beside the thread's CPU from /proc; with
 ``--chrt PRIO`` every node process is switched to SCHED_FIFO PRIO once started (``chrt -a -f -p``, root),
-``--haltpoll NS`` sets the guest's halt polling during the run, ``--transport`` is dobc-launch's::
+``--haltpoll NS`` sets the guest's halt polling during the run, ``--transport`` is dobc-launch's (these three
+apply to the py-spy profile too)::
 
     python bench/profile_nodes.py --mode realtime --rate 500 --executor events --perf --chrt 20 --haltpoll 1000000 \
         --transport udp-loopback
@@ -25,11 +26,13 @@ from __future__ import annotations
 
 import argparse
 import collections
+import contextlib
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 from _common import CONFIG, LIBRARY_GROUPS, NODES, PERF_HZ, config_with, cpu_seconds, guest_halt_poll, header, perf_record, perf_split, ros_env
@@ -54,6 +57,30 @@ def summarise(raw: Path, top: int) -> list[str]:
     return out
 
 
+@contextlib.contextmanager
+def running(a: argparse.Namespace, tmp: Path) -> Iterator[tuple[Launch, list[str], Path]]:
+    """The suite as ``a`` asks (``--rate``, ``--composed``, ``--transport``, ``--executor``; ``--chrt`` on every node
+    process once started, ``--haltpoll`` for the run), ``--settle`` s after its start: (launch, process names, the
+    folder for the profiles). Stopped on exit."""
+    out = a.out or tmp
+    out.mkdir(parents=True, exist_ok=True)
+    config = config_with(a.config, tmp / "rate.yaml", control_rate=float(a.rate), realtime_trigger="sample") if a.rate else a.config
+    launch = Launch(str(config), a.mode, a.settle + a.seconds + 60.0, domain_id=a.domain_id, logdir=str(out),
+                    composed=a.composed, transport=a.transport)
+    names = [COMPOSED] if a.composed else list(NODES)
+    launch.env.update(ros_env(a.domain_id, a.executor))
+    with guest_halt_poll(a.haltpoll):
+        try:
+            launch.start()
+            if a.chrt:
+                for n in names:
+                    subprocess.run(["chrt", "-a", "-f", "-p", str(a.chrt), str(launch.procs[n].pid)], check=True)
+            time.sleep(a.settle)
+            yield launch, names, out
+        finally:
+            launch.stop()
+
+
 def perf_profile(a: argparse.Namespace) -> int:
     """``--perf``: each node's main thread over ``--seconds``, by library, in us per nominal sample."""
     header(f"profile_nodes --perf: {a.mode}, rate {a.rate or 'as configured'}, {'composed' if a.composed else 'processes'}, "
@@ -63,24 +90,9 @@ def perf_profile(a: argparse.Namespace) -> int:
         print("profile_nodes: --perf needs Linux perf on PATH (linux-perf / linux-tools)", file=sys.stderr)
         return 2
     rate = float(a.rate) if a.rate else 1000.0
-    with tempfile.TemporaryDirectory(prefix="dobc-bench-perf-") as tmp, guest_halt_poll(a.haltpoll):
-        out = a.out or Path(tmp)
-        out.mkdir(parents=True, exist_ok=True)
-        params: dict[str, object] = dict(realtime_trigger="sample")
-        if a.rate:
-            params["control_rate"] = float(a.rate)
-        config = config_with(a.config, Path(tmp) / "rate.yaml", **params)
-        launch = Launch(str(config), a.mode, a.settle + a.seconds + 60.0, domain_id=a.domain_id, logdir=str(out),
-                        composed=a.composed, transport=a.transport)
-        names = [COMPOSED] if a.composed else list(NODES)
-        launch.env.update(ros_env(a.domain_id, a.executor))
-        rows: dict[str, tuple[dict[str, int], float]] = {}
-        try:
-            launch.start()
-            if a.chrt:
-                for n in names:
-                    subprocess.run(["chrt", "-a", "-f", "-p", str(a.chrt), str(launch.procs[n].pid)], check=True)
-            time.sleep(a.settle)
+    rows: dict[str, tuple[dict[str, int], float]] = {}
+    with tempfile.TemporaryDirectory(prefix="dobc-bench-perf-") as tmp:
+        with running(a, Path(tmp)) as (launch, names, out):
             pids = {n: launch.procs[n].pid for n in names}
             recs = {n: perf_record(pid, out / f"{n}.perf.data", a.seconds, a.chrt + 1 if a.chrt else 0) for n, pid in pids.items()}
             before = {n: cpu_seconds(pid, pid) for n, pid in pids.items()}  # the main thread's, from /proc
@@ -88,8 +100,6 @@ def perf_profile(a: argparse.Namespace) -> int:
                 rec.wait(a.seconds + 60)
             cpu = {n: cpu_seconds(pid, pid) - before[n] for n, pid in pids.items()}
             alive = {n: launch.procs[n].poll() is None for n in names}
-        finally:
-            launch.stop()
         for n in names:
             rows[n] = (perf_split(out / f"{n}.perf.data"), cpu[n])
     per_sample = 1e6 / (rate * a.seconds)
@@ -135,23 +145,12 @@ def main(argv: list[str] | None = None) -> int:
         print("py-spy not installed: nothing to profile")
         return 0
     with tempfile.TemporaryDirectory(prefix="dobc-bench-prof-") as tmp:
-        out = a.out or Path(tmp)
-        out.mkdir(parents=True, exist_ok=True)
-        config = config_with(a.config, Path(tmp) / "rate.yaml", control_rate=float(a.rate), realtime_trigger="sample") if a.rate else a.config
-        launch = Launch(str(config), a.mode, a.settle + a.seconds + 60.0, domain_id=a.domain_id, logdir=str(out),
-                        composed=a.composed)
-        names = [COMPOSED] if a.composed else list(NODES)
-        launch.env.update(ros_env(a.domain_id, a.executor))
-        try:
-            launch.start()
-            time.sleep(a.settle)
+        with running(a, Path(tmp)) as (launch, names, out):
             spies = [subprocess.Popen([pyspy, "record", "--pid", str(launch.procs[n].pid), "-d", str(int(a.seconds)), "-r", "250",
                                        "-f", "raw", "-o", str(out / f"{n}.raw"), "--nonblocking"],
                                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for n in names]
-            for s in spies:
-                s.wait(a.seconds + 60)
-        finally:
-            launch.stop()
+            for spy in spies:
+                spy.wait(a.seconds + 60)
         for n in names:
             raw = out / f"{n}.raw"
             print("\n".join(summarise(raw, a.top)) if raw.exists() else f"{n}: no samples (py-spy could not attach)")

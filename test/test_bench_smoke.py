@@ -157,6 +157,7 @@ def test_rt_external_pin_variant_smoke(tmp_path):
     assert "| pinned processes 100 | 1 (1) |" in out, out
 
 
+@pytest.mark.timeout(300)
 def test_rt_external_variant_with_parameter_and_recorder_smoke(tmp_path):
     out = _run("rt_external.py", "--layouts", "composed", "--rates", "100", "--duration", "1.5", "--repeats", "1",
                "--skip", "0.5", "--transient", "0.5", "--domain-id", DOMAIN, "--set", "time_mode=realtime",
@@ -177,7 +178,6 @@ def test_host_wakeup_smoke(tmp_path, mode):
     assert "median of 1: late > T" in out and 0 <= run["steal_pct"] <= 100 and run["max_ms"] >= run["p50_ms"] >= 0, out
 
 
-@pytest.mark.timeout(300)
 def test_perf_library_groups():
     common = _bench_module("_common")
     report = """# Samples: 8K of event 'cpu-clock'
@@ -226,6 +226,7 @@ def test_executor_floor_perf_smoke(tmp_path):
     assert 0.5 < sum(composed["perf_us"].values()) / composed["main_us"] < 1.5, composed
 
 
+@pytest.mark.timeout(300)
 def test_executor_floor_smoke(tmp_path):
     out = _run("executor_floor.py", "--rate", "100", "--seconds", "3", "--settle", "2", "--window", "1", "--repeats", "1",
                "--domain-id", DOMAIN, "--json", str(tmp_path / "f.json"))
