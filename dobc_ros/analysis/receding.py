@@ -33,9 +33,11 @@ The true plant (with ``dF``, ``d``) is integrated by
 :func:`dobc_ros.core.integrate.rk4_step` at ``step`` with the input held, as
 ``dobc-sim`` does, and the observer runs at the same step.
 
-This is not real time and not a node: one replanning takes tens to hundreds
-of milliseconds of IPOPT (reported per run). It answers "how close can a causal
-controller with preview get to the bound", not "what should run on a robot".
+With ``solver="ipopt"`` this is not real time: one replanning takes tens to
+hundreds of milliseconds of IPOPT (reported per run). It answers "how close can
+a causal controller with preview get to the bound". ``solver="rti"`` makes each
+plan one Gauss-Newton step from the previous one (:mod:`dobc_ros.analysis.rti`),
+a few milliseconds for H = 1 s; neither is a node.
 """
 
 from __future__ import annotations
@@ -58,12 +60,14 @@ from ..core.observer import DisturbanceObserver
 from ..core.plants import Plant
 from .learned import RecursiveLeastSquares, feature_count, polynomial_features
 from .optimal import OBJECTIVES, Problem, Solution, solve
+from .rti import RTIPlanner
 from .symbolic import checked_dynamics, require_casadi
 from .verify import initial_guesses, reference_states, saturated_fraction
 
 Array = NDArray[np.float64]
 
 MODELS = ("nominal", "true", "held", "learned")
+SOLVERS = ("ipopt", "rti")
 
 
 @dataclass
@@ -93,6 +97,18 @@ class RecedingSettings:
     learn_degree : int
         ``model="learned"``: highest degree of the monomials of ``psi`` (2: quadratic).
     max_iter, tol : IPOPT options per solve.
+    solver : {"ipopt", "rti"}
+        ``ipopt``: every plan solved to convergence (:func:`dobc_ros.analysis.optimal.solve`); ``rti``: the
+        real-time iteration of :mod:`dobc_ros.analysis.rti`, ``rti_iterations`` Gauss-Newton steps per plan from
+        the shifted previous one (the first plan by IPOPT, to convergence), with ``rti_damping`` as the
+        planner's Levenberg-Marquardt ``regularisation``.
+    compute_delay : float
+        [s] a plan made from ``x(t_k)`` reaches the plant only at ``t_k + compute_delay`` (the time to compute it);
+        until then the previous input stays applied. 0: the plan acts at once (every run before this setting).
+    compensate_delay : bool
+        With a ``compute_delay``: plan from the state predicted at ``t_k + compute_delay`` (the planning model
+        integrated by RK4 at ``step`` from ``x(t_k)`` with the input applied meanwhile, which the controller
+        knows), on the grid starting there, so that each planned input acts for exactly one interval.
     """
 
     interval: float = 0.05
@@ -107,11 +123,25 @@ class RecedingSettings:
     learn_memory: float = 10.0
     learn_every: int = 10
     learn_degree: int = 2
+    solver: str = "ipopt"
+    rti_iterations: int = 1
+    rti_damping: float = 1e-9
+    compute_delay: float = 0.0
+    compensate_delay: bool = False
 
     def check(self) -> None:
         """Raise :class:`ConfigError` on inconsistent settings."""
         if self.objective not in OBJECTIVES:
             raise ConfigError(f"objective must be one of {', '.join(OBJECTIVES)}, got {self.objective!r}")
+        if self.solver not in SOLVERS:
+            raise ConfigError(f"solver must be one of {', '.join(SOLVERS)}, got {self.solver!r}")
+        if self.solver == "rti" and self.objective != "l2":
+            raise ConfigError("solver 'rti' is Gauss-Newton on the l2 cost: objective must be 'l2'")
+        held = self.compute_delay / self.step
+        if not (0.0 <= self.compute_delay < self.interval and abs(held - round(held)) < 1e-9):
+            raise ConfigError(f"compute_delay {self.compute_delay:g} s must be a whole number of steps in [0, interval)")
+        if self.rti_iterations < 1 or not self.rti_damping >= 0.0:
+            raise ConfigError(f"need rti_iterations >= 1 and rti_damping >= 0, got {self.rti_iterations}, {self.rti_damping}")
         if self.model not in MODELS:
             raise ConfigError(f"model must be one of {', '.join(MODELS)}, got {self.model!r}")
         if not (self.interval > 0 and self.horizon >= 1 and 1 <= self.replan <= self.horizon and self.substeps >= 1):
@@ -218,6 +248,40 @@ def planning_model(st: RecedingSettings, f_known: Any, n: int, m: int, x: Array,
     return model_function(f_known, n, m, residual, fit.theta, st.learn_degree)
 
 
+def parametric_planning_model(st: RecedingSettings, f_known: Any, n: int, m: int) -> Any:
+    """:func:`planning_model` with its held terms as a parameter: ``f(x, u, t, p) -> x'`` (casadi), built once.
+
+    ``p`` is empty (``true``), the held disturbance (``nominal``, ``held``: size m), or the held residual then
+    ``Theta`` row by row (``learned``: size m + features m). :func:`planning_parameters` gives ``p`` for a plan;
+    the two together equal :func:`planning_model` (tested)."""
+    ca = require_casadi()
+    x, u, t = ca.SX.sym("x", n * m), ca.SX.sym("u", m), ca.SX.sym("t")
+    if st.model == "true":
+        p = ca.SX.sym("p", 0)
+        return ca.Function("model_p", [x, u, t, p], [f_known(x, u, t)], ["x", "u", "t", "p"], ["xdot"])
+    if st.model == "learned":
+        q = feature_count(n * m, st.learn_degree)
+        p = ca.SX.sym("p", m + q * m)
+        theta = ca.reshape(p[m:], m, q).T  # (q, m): Theta stored row by row in p
+        lumped = p[:m] + ca.mtimes(theta.T, polynomial_features(x, st.learn_degree))
+    else:
+        p = ca.SX.sym("p", m)
+        lumped = p
+    shift = ca.vertcat(ca.DM.zeros((n - 1) * m), lumped)
+    return ca.Function("model_p", [x, u, t, p], [f_known(x, u, t) + shift], ["x", "u", "t", "p"], ["xdot"])
+
+
+def planning_parameters(st: RecedingSettings, m: int, x: Array, dhat: Array,
+                        fit: RecursiveLeastSquares | None) -> Array:
+    """The ``p`` of :func:`parametric_planning_model` for a plan from state ``x`` with estimate ``dhat``."""
+    if st.model == "true":
+        return np.zeros(0)
+    if fit is None:
+        return np.asarray(dhat, dtype=float).reshape(m)
+    residual = np.asarray(dhat, dtype=float) - fit.predict(polynomial_features(x, st.learn_degree))
+    return np.concatenate([residual, np.asarray(fit.theta, dtype=float).ravel()])
+
+
 #: IPOPT statuses whose input is used even though ``success`` is false (a usable, not converged, iterate)
 USABLE = ("Solved_To_Acceptable_Level", "Maximum_Iterations_Exceeded", "Search_Direction_Becomes_Too_Small")
 
@@ -233,6 +297,43 @@ def _shifted(sol: Solution, r: int) -> tuple[Array, Array]:
     X = np.vstack([sol.X[r:], np.repeat(sol.X[-1:], r, axis=0)])
     U = np.vstack([sol.U[r:], np.repeat(sol.U[-1:], r, axis=0)])
     return X, U
+
+
+def predicted_state(model_p: Any, x: Array, u: Array, t: float, steps: int, step: float, p: Array) -> Array:
+    """``x`` moved ``steps`` RK4 steps of ``step`` by the planning model ``model_p(x, u, t, p)`` with ``u`` held
+    (:func:`parametric_planning_model`): where the plant will be when a plan made now reaches it."""
+    def f(tt: float, xx: Array, uu: Array) -> Array:
+        return np.asarray(model_p(xx, uu, tt, p), dtype=float).ravel()
+
+    for i in range(steps):
+        x = rk4_step(f, t + i * step, x, step, u)
+    return np.asarray(x, dtype=float)
+
+
+def _rti_plan(rti: RTIPlanner, st: RecedingSettings, x: Array, t: float, dhat: Array,
+              fit: RecursiveLeastSquares | None, prev: Solution | None, known: Plant, f_known: Any, reference: Any,
+              lower: Array, upper: Array, bound: float) -> Solution:
+    """One plan by real-time iteration (:mod:`dobc_ros.analysis.rti`), as a :class:`Solution`.
+
+    The first plan is solved to convergence by IPOPT from :func:`~dobc_ros.analysis.verify.initial_guesses`'
+    exact-tracking guess (an MPC is initialised before it starts; undamped Gauss-Newton from a far guess can cycle,
+    :mod:`dobc_ros.analysis.rti`), every later one takes ``rti_iterations`` steps from the previous plan shifted.
+    Its status is ``"rti"``, or ``"rti: QP not converged"`` / ``"rti: not finite"`` (then not usable: the run falls
+    back to the previous plan shifted)."""
+    if prev is None:
+        f = planning_model(st, f_known, rti.n, rti.m, x, dhat, fit)
+        p = Problem(f, rti.n, rti.m, reference, x.copy(), x.copy(), lower, upper, t, st.horizon, st.interval,
+                    st.substeps, t, st.objective, bound)
+        _, Xg, Ug = initial_guesses(known, p, 1)[0]
+        return solve(p, Xg, Ug, "exact-tracking (first plan: IPOPT)", max_iter=st.max_iter, tol=st.tol)
+    Xg, Ug = _shifted(prev, st.replan)
+    plan = rti.plan(x, t, Xg, Ug, planning_parameters(st, rti.m, x, dhat, fit), st.rti_iterations)
+    finite = bool(np.all(np.isfinite(plan.X)) and np.all(np.isfinite(plan.U)))
+    status = "rti" if plan.qp_converged and finite else ("rti: not finite" if not finite else "rti: QP not converged")
+    grid_t = rti.grid_times(t)
+    return Solution(status=status, success=status == "rti", objective=plan.objective, X=plan.X, U=plan.U,
+                    grid_t=grid_t, grid_e=np.full((grid_t.size, rti.m), np.nan), iterations=plan.qp_iterations,
+                    seconds=plan.seconds, guess="rti")
 
 
 def run_receding(values: Mapping[str, Any], lower: Array, upper: Array, duration: float,
@@ -290,9 +391,16 @@ def run_receding(values: Mapping[str, Any], lower: Array, upper: Array, duration
         observer = build_observer({**values, "observer_drive": "applied_input", "control_rate": 1.0 / st.step})
         observer.zhat = np.asarray(values["initial_disturbance_estimate"], dtype=float) - observer.K @ x[-m:]
     bound = float(values["divergence_bound"])
+    rti = (RTIPlanner(parametric_planning_model(st, f_known, n, m), n, m, reference, lower, upper, st.horizon,
+                      st.interval, st.substeps, st.rti_damping) if st.solver == "rti" else None)
     sub = int(round(st.interval / st.step))
+    held = int(round(st.compute_delay / st.step))  # plant steps the previous input stays applied after t_k
+    model_p = parametric_planning_model(st, f_known, n, m) if st.compensate_delay and held else None
     plans = int(duration / (st.replan * st.interval) + 1e-9)
-    ts, xs, us, ds = [], [], [], []
+    ts: list[float] = []
+    xs: list[Array] = []
+    us: list[Array] = []
+    ds: list[Array] = []
     run = RecedingRun(t=np.zeros(0), x=np.zeros((0, n * m)), yd=np.zeros((0, m)), u=np.zeros((0, m)),
                       dhat=np.zeros((0, m)))
     start = time.perf_counter()
@@ -303,22 +411,32 @@ def run_receding(values: Mapping[str, Any], lower: Array, upper: Array, duration
             dhat = np.asarray(plant.true_lumped(x, t), dtype=float)
         else:
             dhat = observer.estimate(x) if observer is not None else np.zeros(m)
-        f = planning_model(st, f_known, n, m, x, dhat, fit)
-        p = Problem(f, n, m, reference, x.copy(), x.copy(), lower, upper, t, st.horizon, st.interval, st.substeps,
-                    t, st.objective, bound)
-        if prev is None:
-            _, Xg, Ug = initial_guesses(known, p, 1)[0]
+        x_plan, t_plan = x, t
+        if st.compensate_delay and held and us:  # plan from the state the plan will act on
+            x_plan = predicted_state(model_p, x, us[-1], t, held, st.step, planning_parameters(st, m, x, dhat, fit))
+            t_plan = t + held * st.step
+        if rti is not None:
+            sol = _rti_plan(rti, st, x_plan, t_plan, dhat, fit, prev, known, f_known, reference, lower, upper, bound)
+            retried = False
         else:
-            Xg, Ug = _shifted(prev, st.replan)
-        sol = solve(p, Xg, Ug, "warm" if prev is not None else "exact-tracking", max_iter=st.max_iter, tol=st.tol)
-        retried = not _usable(sol)
+            f = planning_model(st, f_known, n, m, x_plan, dhat, fit)
+            p = Problem(f, n, m, reference, x_plan.copy(), x_plan.copy(), lower, upper, t_plan, st.horizon,
+                        st.interval, st.substeps, t_plan, st.objective, bound)
+            if prev is None:
+                _, Xg, Ug = initial_guesses(known, p, 1)[0]
+            else:
+                Xg, Ug = _shifted(prev, st.replan)
+            sol = solve(p, Xg, Ug, "warm" if prev is not None else "exact-tracking", max_iter=st.max_iter, tol=st.tol)
+            retried = not _usable(sol)
         if retried:  # once more with the nodes on the reference (a warm start near an escape can give nan)
             Xr = reference_states(reference, p.node_times(), n, m)
             again = solve(p, Xr, Ug, "retry: nodes on the reference", max_iter=st.max_iter, tol=st.tol)
             again.seconds += sol.seconds
             sol = again
         fallback = prev is not None and not _usable(sol)
-        run.plans.append({"t": t, "status": sol.status, "success": sol.success, "iterations": sol.iterations,
+        if fallback and rti is not None and prev is not None:  # the ipopt path has its guess already
+            Xg, Ug = _shifted(prev, st.replan)
+        run.plans.append({"t": t, "t_plan": t_plan, "x_plan": x_plan.tolist(), "status": sol.status, "success": sol.success, "iterations": sol.iterations,
                           "seconds": sol.seconds, "objective": sol.objective, "retried": retried,
                           "fallback": fallback})
         if run.first_plan is None:
@@ -328,8 +446,9 @@ def run_receding(values: Mapping[str, Any], lower: Array, upper: Array, duration
                            sol.iterations, sol.seconds, "fallback: previous plan shifted")
         prev = sol
         for i in range(st.replan):
-            u = np.clip(sol.U[i], lower, upper)
-            for _ in range(sub):
+            u_plan = np.clip(sol.U[i], lower, upper)
+            for j in range(sub):
+                u = us[-1] if (i == 0 and j < held and us) else u_plan
                 ts.append(t)
                 xs.append(x)
                 us.append(u)

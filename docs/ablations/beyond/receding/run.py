@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import textwrap
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +40,8 @@ TRANSIENT = 5.0
 BAND_DIR = HERE / "band"
 #: the goal of the narrowest band: max |e| after 5 s at most this on every output
 GOAL = 0.05
+#: the RTI planner's default Levenberg-Marquardt term (RecedingSettings.rti_damping)
+RTI_DAMPING = RecedingSettings.rti_damping
 #: the CSV keeps every CSV_EVERY-th plant sample (1 ms step): 20 ms; the metrics use every sample
 CSV_EVERY = 20
 
@@ -48,6 +51,11 @@ def case_name(a: argparse.Namespace) -> str:
     obj = ("" if a.objective == "l2" else f"_{a.objective}") + (f"_deg{a.learn_degree}" if getattr(a, "learn_degree", 2) != 2 else "")
     if getattr(a, "learn_from", None):
         obj += f"_from-{Path(a.learn_from).stem}"
+    if getattr(a, "solver", "ipopt") == "rti":
+        obj += "_rti" + ("" if a.rti_iterations == 1 else f"{a.rti_iterations}")
+        obj += "" if a.rti_damping == RTI_DAMPING else f"_damp{a.rti_damping:g}"
+    if getattr(a, "compute_delay", 0.0):
+        obj += f"_delay{1e3 * a.compute_delay:g}ms" + ("_compensated" if a.compensate_delay else "")
     if getattr(a, "band_scale", None):
         return f"u1x{a.band_scale[0]:g}_u2x{a.band_scale[1]:g}_{a.model}_N{a.horizon}_r{a.replan}{obj}"
     return f"{a.band}_{a.model}_N{a.horizon}_r{a.replan}{obj}"
@@ -68,7 +76,10 @@ def write_outputs(run: RecedingRun, lower: np.ndarray, upper: np.ndarray, a: arg
     data = {"band": "scaled" if getattr(a, "band_scale", None) else a.band, "band_scale": getattr(a, "band_scale", None),
             "lower": lower.tolist(), "upper": upper.tolist(), "model": a.model, "learn_degree": getattr(a, "learn_degree", 2) if a.model == "learned" else None,
             "learn_from": Path(a.learn_from).name if getattr(a, "learn_from", None) else None,
-            "objective": a.objective,
+            "objective": a.objective, "solver": getattr(a, "solver", "ipopt"),
+            "rti_iterations": a.rti_iterations if getattr(a, "solver", "ipopt") == "rti" else None,
+            "rti_damping": a.rti_damping if getattr(a, "solver", "ipopt") == "rti" else None,
+            "compute_delay": getattr(a, "compute_delay", 0.0), "compensate_delay": getattr(a, "compensate_delay", False),
             "interval": a.interval, "horizon_intervals": a.horizon, "horizon_s": a.horizon * a.interval,
             "replan_intervals": a.replan, "replan_s": a.replan * a.interval, "duration": a.duration,
             "completed_until": end, "diverged_at": run.diverged_at,
@@ -83,6 +94,7 @@ def write_outputs(run: RecedingRun, lower: np.ndarray, upper: np.ndarray, a: arg
             "retried_at": [round(q["t"], 3) for q in run.plans if q.get("retried")],
             "not_used_at": [round(q["t"], 3) for q in run.plans if q.get("fallback")],
             "solve_seconds_mean": float(secs.mean()), "solve_seconds_max": float(secs.max()),
+            "solve_seconds_median": float(np.median(secs)), "solve_seconds_p99": float(np.percentile(secs, 99)),
             "iterations_mean": float(np.mean([p["iterations"] for p in run.plans])),
             "wall_seconds": round(run.seconds, 1)}
     (out / f"{name}.json").write_text(json.dumps(data, indent=1) + "\n")
@@ -118,13 +130,31 @@ def plot(run: RecedingRun, lower: np.ndarray, upper: np.ndarray, name: str, data
         ax.set_title(f"input {j + 1}: band [{lower[j]:g}, {upper[j]:g}]")
         ax.set_xlabel("t [s]")
     div = data["diverged_at"]
-    fig.suptitle(f"receding horizon {name}:\nH = {data['horizon_s']:g} s, replan every {data['replan_s']:g} s, "
-                 f"model {data['model']}" + ("" if div is None else f", diverged at {div:.3f} s")
-                 + (f"\nfit started from {data['learn_from']}" if data.get("learn_from") else "")
-                 + (f" (redrawn from the CSV, every {CSV_EVERY} ms)" if replot else ""), fontsize=11)
+    title = (f"receding horizon {name}:\nH = {data['horizon_s']:g} s, replan every {data['replan_s']:g} s, "
+             f"model {data['model']}" + solver_str(data) + ("" if div is None else f", diverged at {div:.3f} s")
+             + (f"\nfit started from {data['learn_from']}" if data.get("learn_from") else "")
+             + (f" (redrawn from the CSV, every {CSV_EVERY} ms)" if replot else ""))
+    fig.suptitle("\n".join(textwrap.fill(line, 120) for line in title.split("\n")), fontsize=11)
     fig.tight_layout()
     fig.savefig(out / f"{name}.png", dpi=100)
     plt.close(fig)
+
+
+def delay_str(data: dict[str, Any]) -> str:
+    """", plan 10 ms late (compensated)" for a case with a compute delay, "" otherwise."""
+    if not data.get("compute_delay"):
+        return ""
+    return f", plan {1e3 * data['compute_delay']:g} ms late" + (" (compensated)" if data.get("compensate_delay") else "")
+
+
+def solver_str(data: dict[str, Any]) -> str:
+    """", solver RTI (...)" for an RTI case's titles, "" for IPOPT's (every case before RTI existed)."""
+    if data.get("solver") != "rti":
+        return ""
+    damping = "" if data.get("rti_damping") in (None, RTI_DAMPING) else f", damping {data['rti_damping']:g}"
+    delay = f", plan applied {1e3 * data['compute_delay']:g} ms late" if data.get("compute_delay") else ""
+    delay += ", compensated" if data.get("compensate_delay") else ""
+    return f", solver RTI ({data['rti_iterations']} Gauss-Newton step{'s' if data['rti_iterations'] > 1 else ''} per plan{damping}{delay})"
 
 
 def bound_numbers() -> dict[str, dict[str, Any]]:
@@ -192,10 +222,48 @@ def table() -> str:
             model = d["model"] + (f" (degree {d['learn_degree']})" if d.get("learn_degree") not in (None, 2) else "")
             if d.get("learn_from"):
                 model += f", fit started from the log {d['learn_from']}"
+            model += delay_str(d)
+            if d.get("solver") == "rti":
+                model += f", **RTI** ({d['rti_iterations']} Gauss-Newton step{'s' if d['rti_iterations'] > 1 else ''} per plan"
+                model += f", damping {d['rti_damping']:g})" if d.get("rti_damping") not in (None, RTI_DAMPING) else ")"
             rows.append(f"| {model} | {d['horizon_s']:g} | {d['replan_s']:g} | {d['objective']} | {done} | {mx} | "
                         f"{eff_m} | {rms} | {eff_r} | {sat} | {d['solves']}: {status} | "
                         f"{d['solve_seconds_mean']:.3f} / {d['solve_seconds_max']:.2f} | {d['wall_seconds']:g} |")
         rows.append("")
+    return "\n".join(rows)
+
+
+def rti_table() -> str:
+    """rti.md: every RTI case next to the IPOPT case of the same settings (docs/BEYOND_THE_PAPER.md §6.6)."""
+    b = bound_numbers()
+    rows = ["# Real-time iteration against IPOPT: the same receding-horizon cases", "",
+            "Generated by `python docs/ablations/beyond/receding/run.py --table-rti` from the case JSONs. Each RTI case "
+            "(`<case>_rti*.json`, `run.py ... --solver rti`) next to the IPOPT case of the same settings (`<case>.json`), "
+            "where one exists. Errors over t >= 5 s (e1 / e2); efficiency = ours / the bound (minimax max |e|; the "
+            "printed band's 0.296 / 0.296, the working band's 0.00242 / 0.00241; scaled bands: none). Plan time: "
+            "in-process wall time per plan, median / p99 / max (the max is the first plan, IPOPT's in both); "
+            "`rti_timing.txt` has the cost per plan measured from outside the process.", "",
+            "| case | solver | end of the run | max \\|e\\| after 5 s | eff. (max) | RMS e after 5 s | plans: status | "
+            "not used | plan time median / p99 / max [ms] |", "|" + "---|" * 9]
+    groups: dict[Path, list[Path]] = {}
+    for path in sorted(list(HERE.glob("*_rti*.json")) + list(BAND_DIR.glob("*_rti*.json"))):
+        groups.setdefault(path.with_name(path.name.split("_rti")[0] + ".json"), []).append(path)
+    for base, variants in groups.items():
+        cases = [("IPOPT", json.loads(base.read_text()))] if base.exists() else []
+        cases += [(solver_str(d)[len(", solver "):], d) for d in (json.loads(v.read_text()) for v in variants)]
+        for solver, d in cases:
+            done = "25 s" if d["diverged_at"] is None else f"diverged at {d['diverged_at']:.2f} s"
+            mx = d["max_abs_error_after"] if d["diverged_at"] is None else None
+            band = d["band"] if d["band"] in b else None
+            eff = "—" if mx is None or band is None else fmt(np.divide(mx, b[band]["max"]))
+            times = "—" if "solve_seconds_median" not in d else (
+                f"{1e3 * d['solve_seconds_median']:.3g} / {1e3 * d['solve_seconds_p99']:.3g} / {1e3 * d['solve_seconds_max']:.3g}")
+            if times == "—":
+                times = f"mean {1e3 * d['solve_seconds_mean']:.3g}, max {1e3 * d['solve_seconds_max']:.3g}"
+            status = ", ".join(f"{k} {v}" for k, v in d["status_counts"].items())
+            rows.append(f"| {base.stem} | {solver} | {done} | {'—' if mx is None else fmt(mx)} | {eff} | "
+                        f"{'—' if mx is None else fmt(d['rms_error_after'])} | {d['solves']}: {status} | "
+                        f"{d['fallbacks']} | {times} |")
     return "\n".join(rows)
 
 
@@ -228,7 +296,9 @@ def band_table() -> str:
         mx = d["max_abs_error_after"]
         ok = "—" if mx is None else ("yes" if d["diverged_at"] is None and max(mx) <= GOAL else "no")
         status = ", ".join(f"{k} {v}" for k, v in d["status_counts"].items())
-        rows.append(f"| {band_row(s1, s2)[2:]} | {s1:g} | {s2:g} | {d['model']} | {d['horizon_s']:g} | {d['replan_s']:g} | {done} | "
+        model = d["model"] + (f", RTI ({d['rti_iterations']})" if d.get("solver") == "rti" else "") + delay_str(d)
+        model += f", damping {d['rti_damping']:g}" if d.get("rti_damping") not in (None, RTI_DAMPING) else ""
+        rows.append(f"| {band_row(s1, s2)[2:]} | {s1:g} | {s2:g} | {model} | {d['horizon_s']:g} | {d['replan_s']:g} | {done} | "
                     f"{'—' if mx is None else fmt(mx)} | {ok} | "
                     f"{'—' if d['rms_error_after'] is None else fmt(d['rms_error_after'])} | "
                     f"{fmt(100 * np.asarray(d['at_limit_fraction']))} % | {d['solves']}: {status} | "
@@ -273,20 +343,36 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--band-scale", type=float, nargs=2, metavar=("S1", "S2"), default=None,
                     help="scale u1's and u2's ends of the printed band (as dobc-bound --band-scale); "
                          "overrides --band, writes to band/")
+    ap.add_argument("--solver", choices=("ipopt", "rti"), default="ipopt",
+                    help="ipopt: every plan to convergence; rti: real-time iteration (dobc_ros.analysis.rti)")
+    ap.add_argument("--rti-iterations", type=int, default=1, help="solver rti: Gauss-Newton steps per plan")
+    ap.add_argument("--rti-damping", type=float, default=RTI_DAMPING,
+                    help="solver rti: Levenberg-Marquardt term of the planner (dobc_ros.analysis.rti.RTIPlanner)")
+    ap.add_argument("--compute-delay", type=float, default=0.0, metavar="SECONDS",
+                    help="a plan reaches the plant this long after the state it was made from (the previous input "
+                         "stays applied meanwhile); 0: at once")
+    ap.add_argument("--compensate-delay", action="store_true",
+                    help="with --compute-delay: plan from the state predicted at the time the plan will act")
+    ap.add_argument("--output-dir", type=Path, default=None,
+                    help="write the case's CSV, JSON and figure there instead of beside this file (e.g. timing runs)")
     ap.add_argument("--table", action="store_true", help="write metrics.md from the case JSONs")
     ap.add_argument("--replot", metavar="CASE", help="draw CASE.png again from CASE.csv and CASE.json (20 ms rows)")
+    ap.add_argument("--table-rti", action="store_true", help="write rti.md: every RTI case next to its IPOPT case")
     ap.add_argument("--table-band", action="store_true", help="write band/metrics.md from band/*.json")
     a = ap.parse_args(argv)
     if a.table:
         (HERE / "metrics.md").write_text(table() + "\n")
         return 0
     if a.replot:
-        case = Path(a.replot)
-        data = json.loads(case.with_suffix(".json").read_text())
-        cols, rows = read_csv(case.with_suffix(".csv"))
+        case = Path(a.replot)  # a stem: band cases have dots in it (u1x5.5_...), so no with_suffix
+        data = json.loads(case.with_name(case.name + ".json").read_text())
+        cols, rows = read_csv(case.with_name(case.name + ".csv"))
         run = RecedingRun(t=rows[:, 0], x=rows[:, [cols.index(c) for c in state_labels(2, 2)]],
                           yd=columns_of(cols, rows, "yd"), u=columns_of(cols, rows, "u"), dhat=columns_of(cols, rows, "dhat"))
-        plot(run, np.asarray(data["lower"]), np.asarray(data["upper"]), case.stem, data, case.parent, replot=True)
+        plot(run, np.asarray(data["lower"]), np.asarray(data["upper"]), case.name, data, case.parent, replot=True)
+        return 0
+    if a.table_rti:
+        (HERE / "rti.md").write_text(rti_table() + "\n")
         return 0
     if a.table_band:
         (BAND_DIR / "metrics.md").write_text(band_table() + "\n")
@@ -294,7 +380,9 @@ def main(argv: list[str] | None = None) -> int:
     values = validate(load_params_file(ROOT / "config" / "paper_sec5.yaml"))[0]
     lower, upper = scaled_band(values, a.band_scale if a.band_scale else BANDS[a.band])
     st = RecedingSettings(interval=a.interval, horizon=a.horizon, replan=a.replan, objective=a.objective,
-                          model=a.model, learn_degree=a.learn_degree)
+                          model=a.model, learn_degree=a.learn_degree, solver=a.solver,
+                          rti_iterations=a.rti_iterations, rti_damping=a.rti_damping, compute_delay=a.compute_delay,
+                          compensate_delay=a.compensate_delay)
     prior = None
     if a.learn_from:
         if a.model != "learned":
@@ -302,8 +390,8 @@ def main(argv: list[str] | None = None) -> int:
         prior = replayed_fit_from_csv(a.learn_from, st.learn_memory, st.learn_degree)
     run = run_receding(values, lower, upper, a.duration, st, progress=lambda s: print(s, flush=True),
                        initial_fit=prior)
-    out = BAND_DIR if a.band_scale else HERE
-    out.mkdir(exist_ok=True)
+    out = a.output_dir or (BAND_DIR if a.band_scale else HERE)
+    out.mkdir(parents=True, exist_ok=True)
     data = write_outputs(run, lower, upper, a, out)
     print(json.dumps(data), flush=True)
     return 0

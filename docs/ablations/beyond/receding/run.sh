@@ -52,3 +52,38 @@ python run.py --table-band   # -> band/metrics.md
 # for s in 4 4.5; do (cd ../../../.. && dobc-bound --config config/paper_sec5.yaml --objective minimax --duration 25 \
 #   --transient 5 --band-scale $s 2.5 --starts 3 --no-halving --window 0 \
 #   --json docs/ablations/beyond/receding/band/bound_u1x${s}_u2x2.5_starts3.json); done
+# real-time iteration (docs/BEYOND_THE_PAPER.md §6.6; a later session): the cases above again with --solver rti (one
+# Gauss-Newton step per plan, dobc_ros.analysis.rti), each written as <case>_rti.*; run two at a time by hand
+for s in "working nominal 20" "working true 20" "working nominal 40" "working learned 20" \
+         "printed nominal 20" "printed nominal 40" "printed nominal 60" "printed nominal 80" "printed held 80" \
+         "printed true 20" "printed true 40" "printed true 60" "printed true 80" "printed true 100" "printed true 120" \
+         "printed learned 40" "printed learned 60" "printed learned 80" "printed learned 100" "printed learned 120"; do
+  set -- $s
+  $PY --band "$1" --model "$2" --horizon "$3" --solver rti
+done
+$PY --band working --model nominal --horizon 20 --replan 2 --solver rti
+$PY --band working --model nominal --horizon 20 --solver rti --rti-iterations 3
+for N in 60 80 100 120; do $PY --band printed --model learned --horizon $N --learn-from printed_learned_N${N}_r1.csv --solver rti; done
+$PY --band printed --model learned --horizon 100 --learn-from printed_learned_N60_r1.csv --solver rti
+$PY --band printed --model learned --horizon 120 --learn-from printed_learned_N100_r1.csv --solver rti
+for s in "5 5" "5.5 5.5" "6 6" "5 2.5" "5.5 2.5" "6 2.5" "6.5 2.5" "15 1.25" "15 1.4" "15 1.5" "15 1.6"; do
+  set -- $s
+  $PY --band-scale "$1" "$2" --horizon 20 --solver rti
+done
+# the same first 22 cases with the planner's damping at 1e-6 instead of 1e-9 (run first, before 1e-9 was made the
+# default; each written as <case>_rti_damp1e-06.*): add --rti-damping 1e-6 to the lines above
+# the plan's computing time in the loop: each plan reaches the plant d late (the previous input held meanwhile),
+# without and with planning from the state predicted for t_k + d (--compensate-delay)
+for d in 0.005 0.01 0.02; do
+  $PY --band working --model nominal --horizon 20 --solver rti --compute-delay $d
+  $PY --band working --model nominal --horizon 20 --solver rti --compute-delay $d --compensate-delay
+done
+$PY --band working --model nominal --horizon 20 --compute-delay 0.01 --compensate-delay   # IPOPT, the same delay
+$PY --band-scale 5.5 5.5 --horizon 20 --solver rti --compute-delay 0.01
+$PY --band-scale 5.5 5.5 --horizon 20 --solver rti --compute-delay 0.01 --compensate-delay
+$PY --band printed --model nominal --horizon 40 --solver rti --compute-delay 0.01
+$PY --band printed --model nominal --horizon 40 --solver rti --compute-delay 0.01 --compensate-delay
+$PY --band printed --model learned --horizon 100 --learn-from printed_learned_N100_r1.csv --solver rti --compute-delay 0.01 --compensate-delay
+python run.py --table-rti      # -> rti.md
+python run.py --table-band     # -> band/metrics.md
+bash rti_timing.sh > rti_timing.txt   # CPU per plan from outside the process
