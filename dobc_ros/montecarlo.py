@@ -260,6 +260,10 @@ def write_histogram(path: Path, records: Sequence[RunRecord], threshold: float, 
         bins = np.logspace(np.log10(x.min()) - 0.05, np.log10(x.max()) + 0.05, 30)
         ax.hist(x, bins=bins.tolist(), color="C0", alpha=0.8)
         ax.set_xscale("log")
+    missing = len(records) - int(x.size)
+    if missing:  # diverged (or never past the transient): no max |e| to show, said on the figure
+        ax.text(0.5, 0.9, f"{missing} of {len(records)} runs have no max |e| after the transient (diverged)",
+                transform=ax.transAxes, ha="center", va="top", fontsize=9, color="C3")
     ax.axvline(threshold, color="r", ls="--", label=f"threshold {threshold:g}")
     ax.set(xlabel="max |e| after the transient", ylabel="runs", title=title)
     ax.legend()

@@ -137,3 +137,24 @@ def test_a_run_csv_is_replayed_with_its_states_and_estimates_in_the_order_of_the
         assert np.max(np.abs(from_csv.theta - direct.theta)) == 0.0 and from_csv.forgetting == direct.forgetting
     swapped = replayed_fit(states[:, [1, 0, 2, 3]], estimates, 0.02, 10.0)
     assert np.max(np.abs(swapped.theta - direct.theta)) > 1e-3
+
+
+def test_an_observation_that_is_not_finite_or_overflows_leaves_the_fit_as_it_was():
+    # a state escaping towards the divergence bound gives features that overflow (found by the printed-band
+    # Monte-Carlo of the receding controller, where eigh then failed on a nan covariance and ended the batch):
+    # such rows must be refused, the fit unchanged to the bit, and the next finite row used as usual
+    fit = RecursiveLeastSquares(feature_count(4, 2), 2, 0.99)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        x = rng.normal(size=4)
+        assert fit.update(polynomial_features(x, 2), np.array([x[0] * x[1], x[2]]))
+    theta, P = fit.theta.copy(), fit.P.copy()
+    x = rng.normal(size=4)
+    assert not fit.update(polynomial_features(x, 2), np.array([np.nan, 0.0]))
+    with np.errstate(over="ignore"):
+        huge = polynomial_features(np.full(4, 1e200), 2)
+    assert not fit.update(huge, np.zeros(2))
+    assert not fit.update(np.full(theta.shape[0], 1e300), np.zeros(2)), "finite features whose update overflows"
+    assert np.array_equal(fit.theta, theta) and np.array_equal(fit.P, P)
+    assert fit.update(polynomial_features(x, 2), np.array([x[0] * x[1], x[2]]))
+    assert not np.array_equal(fit.theta, theta)

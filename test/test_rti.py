@@ -244,3 +244,35 @@ def test_a_compensated_delay_plans_from_the_state_the_plan_acts_on(ca):
     plain = run_receding(values, lower, upper, 0.1, RecedingSettings(horizon=6, solver="rti", model="true",
                                                                      compute_delay=0.01))
     assert np.allclose(plain.plans[1]["x_plan"], plain.x[50]) and plain.plans[1]["t_plan"] == plain.plans[1]["t"]
+
+
+def test_box_qp_reports_a_singular_hessian_instead_of_raising():
+    # a Hessian singular on the free set (here exactly: a zero row and column) must end with converged False and a
+    # point in the box, not an exception: the closed loop then applies the previous plan (found by the printed-band
+    # Monte-Carlo, where a linearisation far outside the plant's range gave one)
+    H = np.diag([1.0, 0.0])
+    res = box_qp(H, np.array([1.0, 1.0]), -np.ones(2), np.ones(2))
+    assert not res.converged
+    assert np.all(np.abs(res.x) <= 1.0)
+
+
+def test_a_plan_from_an_escaped_prediction_is_reported_not_raised(ca):
+    # nodes far outside the plant's range (x ~ 1e150: the RK4 prediction overflows) give a non-finite Gauss-Newton
+    # system: the plan must come back marked not converged, with the inputs it was given
+    from dobc_ros.analysis.receding import RecedingSettings, nominal_plant, parametric_planning_model
+    from dobc_ros.analysis.rti import RTIPlanner
+    from dobc_ros.analysis.symbolic import checked_dynamics
+    from dobc_ros.core.build import build_reference
+
+    values = values_of()
+    lower, upper = np.asarray(values["saturation_lower"]), np.asarray(values["saturation_upper"])
+    x0 = np.asarray(values["initial_state"], dtype=float)
+    f_known = checked_dynamics(nominal_plant(values), x0)
+    planner = RTIPlanner(parametric_planning_model(RecedingSettings(), f_known, 2, 2), 2, 2, build_reference(values),
+                         lower, upper, 4, 0.05, 4)
+    X = np.full((5, 4), 1e150)
+    U = np.zeros((4, 2))
+    with np.errstate(all="ignore"):
+        plan = planner.plan(x0, 0.0, X, U, np.zeros(2))
+    assert not plan.qp_converged and not plan.finite
+    assert np.array_equal(plan.U, U)

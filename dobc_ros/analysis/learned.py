@@ -104,18 +104,30 @@ class RecursiveLeastSquares:
         self.forgetting = float(forgetting)
         self.max_eigenvalue = float(p0 if max_eigenvalue is None else max_eigenvalue)
 
-    def update(self, psi: Array, y: Array) -> None:
-        """One observation ``y`` (outputs,) at regressor ``psi`` (features,)."""
+    def update(self, psi: Array, y: Array) -> bool:
+        """One observation ``y`` (outputs,) at regressor ``psi`` (features,); returns whether it was used.
+
+        An observation that is not finite, or whose update would not be (a state escaping towards the divergence
+        bound makes quadratic features overflow), leaves the fit as it was: such a row carries no information
+        about the states the controller works in, and one non-finite entry would end the fit for good."""
         psi = np.asarray(psi, dtype=float)
-        Ppsi = self.P @ psi
-        gain = Ppsi / (self.forgetting + psi @ Ppsi)
-        self.theta += np.outer(gain, np.asarray(y, dtype=float) - psi @ self.theta)
-        self.P = (self.P - np.outer(gain, Ppsi)) / self.forgetting
-        self.P = 0.5 * (self.P + self.P.T)
+        y = np.asarray(y, dtype=float)
+        if not (np.all(np.isfinite(psi)) and np.all(np.isfinite(y))):
+            return False
+        with np.errstate(all="ignore"):
+            Ppsi = self.P @ psi
+            gain = Ppsi / (self.forgetting + psi @ Ppsi)
+            theta = self.theta + np.outer(gain, y - psi @ self.theta)
+            P = (self.P - np.outer(gain, Ppsi)) / self.forgetting
+        if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(P))):
+            return False
+        self.theta = theta
+        self.P = 0.5 * (P + P.T)
         if self.forgetting < 1.0:
             w, V = np.linalg.eigh(self.P)
             if w[-1] > self.max_eigenvalue:
                 self.P = (V * np.minimum(w, self.max_eigenvalue)) @ V.T
+        return True
 
     def predict(self, psi: Array) -> Array:
         """``Theta^T psi``, shape (outputs,)."""

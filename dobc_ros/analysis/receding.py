@@ -312,8 +312,10 @@ def predicted_state(model_p: Any, x: Array, u: Array, t: float, steps: int, step
 
 def _rti_plan(rti: RTIPlanner, st: RecedingSettings, x: Array, t: float, dhat: Array,
               fit: RecursiveLeastSquares | None, prev: Solution | None, known: Plant, f_known: Any, reference: Any,
-              lower: Array, upper: Array, bound: float) -> Solution:
-    """One plan by real-time iteration (:mod:`dobc_ros.analysis.rti`), as a :class:`Solution`.
+              lower: Array, upper: Array, bound: float, x_measured: Array) -> Solution:
+    """One plan by real-time iteration (:mod:`dobc_ros.analysis.rti`), as a :class:`Solution`, from ``x`` at ``t``
+    (the measured state, or the one predicted for when the plan acts); the held terms of the model are anchored at
+    ``x_measured``, the state ``dhat`` belongs to (:func:`planning_model`).
 
     The first plan is solved to convergence by IPOPT from :func:`~dobc_ros.analysis.verify.initial_guesses`'
     exact-tracking guess (an MPC is initialised before it starts; undamped Gauss-Newton from a far guess can cycle,
@@ -321,14 +323,14 @@ def _rti_plan(rti: RTIPlanner, st: RecedingSettings, x: Array, t: float, dhat: A
     Its status is ``"rti"``, or ``"rti: QP not converged"`` / ``"rti: not finite"`` (then not usable: the run falls
     back to the previous plan shifted)."""
     if prev is None:
-        f = planning_model(st, f_known, rti.n, rti.m, x, dhat, fit)
+        f = planning_model(st, f_known, rti.n, rti.m, x_measured, dhat, fit)
         p = Problem(f, rti.n, rti.m, reference, x.copy(), x.copy(), lower, upper, t, st.horizon, st.interval,
                     st.substeps, t, st.objective, bound)
         _, Xg, Ug = initial_guesses(known, p, 1)[0]
         return solve(p, Xg, Ug, "exact-tracking (first plan: IPOPT)", max_iter=st.max_iter, tol=st.tol)
     Xg, Ug = _shifted(prev, st.replan)
-    plan = rti.plan(x, t, Xg, Ug, planning_parameters(st, rti.m, x, dhat, fit), st.rti_iterations)
-    finite = bool(np.all(np.isfinite(plan.X)) and np.all(np.isfinite(plan.U)))
+    plan = rti.plan(x, t, Xg, Ug, planning_parameters(st, rti.m, x_measured, dhat, fit), st.rti_iterations)
+    finite = plan.finite and bool(np.all(np.isfinite(plan.X)) and np.all(np.isfinite(plan.U)))
     status = "rti" if plan.qp_converged and finite else ("rti: not finite" if not finite else "rti: QP not converged")
     grid_t = rti.grid_times(t)
     return Solution(status=status, success=status == "rti", objective=plan.objective, X=plan.X, U=plan.U,
@@ -416,10 +418,11 @@ def run_receding(values: Mapping[str, Any], lower: Array, upper: Array, duration
             x_plan = predicted_state(model_p, x, us[-1], t, held, st.step, planning_parameters(st, m, x, dhat, fit))
             t_plan = t + held * st.step
         if rti is not None:
-            sol = _rti_plan(rti, st, x_plan, t_plan, dhat, fit, prev, known, f_known, reference, lower, upper, bound)
+            sol = _rti_plan(rti, st, x_plan, t_plan, dhat, fit, prev, known, f_known, reference, lower, upper, bound,
+                            x)
             retried = False
         else:
-            f = planning_model(st, f_known, n, m, x_plan, dhat, fit)
+            f = planning_model(st, f_known, n, m, x, dhat, fit)  # anchored at the measured state, as dhat
             p = Problem(f, n, m, reference, x_plan.copy(), x_plan.copy(), lower, upper, t_plan, st.horizon,
                         st.interval, st.substeps, t_plan, st.objective, bound)
             if prev is None:
@@ -436,9 +439,9 @@ def run_receding(values: Mapping[str, Any], lower: Array, upper: Array, duration
         fallback = prev is not None and not _usable(sol)
         if fallback and rti is not None and prev is not None:  # the ipopt path has its guess already
             Xg, Ug = _shifted(prev, st.replan)
-        run.plans.append({"t": t, "t_plan": t_plan, "x_plan": x_plan.tolist(), "status": sol.status, "success": sol.success, "iterations": sol.iterations,
-                          "seconds": sol.seconds, "objective": sol.objective, "retried": retried,
-                          "fallback": fallback})
+        run.plans.append({"t": t, "t_plan": t_plan, "x_plan": x_plan.tolist(), "status": sol.status,
+                          "success": sol.success, "iterations": sol.iterations, "seconds": sol.seconds,
+                          "objective": sol.objective, "retried": retried, "fallback": fallback})
         if run.first_plan is None:
             run.first_plan = sol
         if fallback:  # keep the previous plan, moved on (what an MPC does when a solve fails)

@@ -88,7 +88,8 @@ def box_qp(H: Array, g: Array, lower: Array, upper: Array, x0: Array | None = No
     Returns
     -------
     BoxQPResult
-        ``converged`` is whether the KKT conditions hold to ``tol`` at the end.
+        ``converged`` is whether the KKT conditions hold to ``tol`` at the end (false, with the last iterate, also
+        when a free-set Hessian is numerically singular).
     """
     q = g.size
     limit = 10 * q + 50 if max_iter is None else int(max_iter)
@@ -100,7 +101,10 @@ def box_qp(H: Array, g: Array, lower: Array, upper: Array, x0: Array | None = No
         target = x.copy()
         if free.any():
             rhs = -(g[free] + H[np.ix_(free, fixed)] @ x[fixed])
-            target[free] = np.linalg.solve(H[np.ix_(free, free)], rhs)
+            try:
+                target[free] = np.linalg.solve(H[np.ix_(free, free)], rhs)
+            except np.linalg.LinAlgError:  # numerically singular (e.g. a linearisation far outside the plant's range)
+                return BoxQPResult(x, it, False)
         d = target - x
         if float(np.max(np.abs(d), initial=0.0)) <= tol * (1.0 + float(np.max(np.abs(x), initial=0.0))):
             grad = H @ x + g
@@ -124,10 +128,21 @@ def box_qp(H: Array, g: Array, lower: Array, upper: Array, x0: Array | None = No
     return BoxQPResult(np.clip(x, lower, upper), limit, False)
 
 
+def reference_outputs(reference: Any, times: Array) -> Array:
+    """``y_d`` at ``times``, shape (len(times), m): one vectorised call where the reference has ``table``
+    (:class:`dobc_ros.core.reference.SumOfSines`: the same element-wise operations as a call per time), else
+    one call per time."""
+    table = getattr(reference, "table", None)
+    if table is not None:
+        return np.asarray(table(times, 0)[:, 0, :], dtype=float)
+    return np.array([reference(t, 0)[0] for t in times])
+
+
 @dataclass
 class RTIPlan:
     """One plan of :class:`RTIPlanner`: nodes ``X`` (N+1, n*m), inputs ``U`` (N, m), the cost of the linearised
-    problem at the new point (``objective``, int ||e||^2 dt as predicted), QP iterations and wall time [s]."""
+    problem at the new point (``objective``, int ||e||^2 dt as predicted), QP iterations and wall time [s];
+    ``finite`` is false when the prediction or its derivatives were not finite (no step was taken)."""
 
     X: Array
     U: Array
@@ -135,6 +150,7 @@ class RTIPlan:
     qp_iterations: int
     qp_converged: bool
     seconds: float
+    finite: bool = True
 
 
 class RTIPlanner:
@@ -198,7 +214,7 @@ class RTIPlanner:
         nodes (so no defects); what a plan's input actually costs under the planning model."""
         N, S, m, nm = self.N, self.S, self.m, self.nm
         tg = self.grid_times(t_start)
-        yd = np.array([self.reference(t, 0)[0] for t in tg])
+        yd = reference_outputs(self.reference, tg)
         w = _trapezoid_weights(tg, t_start)
         t_nodes = _stage_times(t_start + self.h * np.arange(N))
         x = np.asarray(x_start, dtype=float)
@@ -245,7 +261,7 @@ class RTIPlanner:
         if pv.size != self._p_size:
             raise ConfigError(f"model parameter of size {pv.size}, expected {self._p_size}")
         tg = self.grid_times(t_start)
-        yd = np.array([self.reference(t, 0)[0] for t in tg])  # (N S + 1, m)
+        yd = reference_outputs(self.reference, tg)  # (N S + 1, m)
         w = _trapezoid_weights(tg, t_start)
         sw = np.sqrt(w)[:, None]
         t_nodes = _stage_times(t_start + self.h * np.arange(N))
@@ -266,12 +282,11 @@ class RTIPlanner:
             r0[:m] = (X[0, :m] + a[:m]) - yd[0]          # y - y_d at the start (fixed by x_meas)
             for k in range(N):
                 cols = slice(k * m, (k + 1) * m)
-                for s in range(S):
-                    i = 1 + k * S + s
-                    C, D = jx[k, s, :m], ju[k, s, :m]
-                    r0[i * m:(i + 1) * m] = st[k, s, :m] + C @ a - yd[i]
-                    rows[i * m:(i + 1) * m] = C @ M
-                    rows[i * m:(i + 1) * m, cols] += D
+                block = slice((1 + k * S) * m, (1 + (k + 1) * S) * m)  # the S grid points of interval k
+                C, D = jx[k, :, :m], ju[k, :, :m]  # (S, m, nm), (S, m, m)
+                r0[block] = (st[k, :, :m] + C @ a - yd[1 + k * S:1 + (k + 1) * S]).ravel()
+                rows[block] = (C @ M).reshape(S * m, q)
+                rows[block, cols] += D.reshape(S * m, m)
                 A, B = jx[k, S - 1], ju[k, S - 1]
                 a = st[k, S - 1] + A @ a - X[k + 1]   # X_{k+1} + dX_{k+1} = Phi_k + A dX_k + B dU_k: the defect is absorbed
                 M = A @ M
@@ -281,6 +296,8 @@ class RTIPlanner:
             r = sw_rows[:, 0] * r0
             H = J.T @ J + self.rho * np.eye(q)
             g = J.T @ r
+            if not (np.all(np.isfinite(H)) and np.all(np.isfinite(g))):  # a prediction that escaped: no step
+                return RTIPlan(X, U, np.nan, qp_iter, False, time.perf_counter() - start, finite=False)
             res = box_qp(H, g, (self.lower - U).ravel(), (self.upper - U).ravel(), x0=np.zeros(q))
             qp_iter += res.iterations
             qp_ok = qp_ok and res.converged

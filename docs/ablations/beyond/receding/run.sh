@@ -84,6 +84,15 @@ $PY --band-scale 5.5 5.5 --horizon 20 --solver rti --compute-delay 0.01 --compen
 $PY --band printed --model nominal --horizon 40 --solver rti --compute-delay 0.01
 $PY --band printed --model nominal --horizon 40 --solver rti --compute-delay 0.01 --compensate-delay
 $PY --band printed --model learned --horizon 100 --learn-from printed_learned_N100_r1.csv --solver rti --compute-delay 0.01 --compensate-delay
+$PY --band printed --model learned --horizon 100 --learn-from printed_learned_N100_r1.csv --solver rti --compute-delay 0.025 --compensate-delay
 python run.py --table-rti      # -> rti.md
 python run.py --table-band     # -> band/metrics.md
 bash rti_timing.sh > rti_timing.txt   # CPU per plan from outside the process
+# Monte-Carlo on dobc-montecarlo's draws (docs/BEYOND_THE_PAPER.md §6.7): -> mc/
+python montecarlo.py --band working --runs 100 --seed 1 --solver rti --compute-delay 0.01 --compensate-delay
+python montecarlo.py --band printed --runs 40 --seed 1 --solver rti --model nominal --horizon 40
+python montecarlo.py --from-json mc/mc_printed_nominal_N40_rti_runs40_seed1.json --thresholds 0.592
+python montecarlo.py --band printed --runs 40 --seed 1 --solver rti --model learned --horizon 120 --thresholds 0.592
+(cd ../../../.. && for c in paper_sec5_working paper_sec5_beyond; do
+  dobc-montecarlo config/$c.yaml --runs 100 --seed 1 --duration 25 --workers 2 -o docs/ablations/beyond/receding/mc/$c -q; done
+  dobc-montecarlo config/paper_sec5.yaml --runs 40 --seed 1 --duration 25 --workers 2 -o docs/ablations/beyond/receding/mc/paper_sec5 -q)
