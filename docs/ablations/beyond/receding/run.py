@@ -131,7 +131,7 @@ def plot(run: RecedingRun, lower: np.ndarray, upper: np.ndarray, name: str, data
         ax.set_xlabel("t [s]")
     div = data["diverged_at"]
     title = (f"receding horizon {name}:\nH = {data['horizon_s']:g} s, replan every {data['replan_s']:g} s, "
-             f"model {data['model']}" + solver_str(data) + ("" if div is None else f", diverged at {div:.3f} s")
+             f"model {data['model']}" + solver_str(data) + delay_str(data) + ("" if div is None else f", diverged at {div:.3f} s")
              + (f"\nfit started from {data['learn_from']}" if data.get("learn_from") else "")
              + (f" (redrawn from the CSV, every {CSV_EVERY} ms)" if replot else ""))
     fig.suptitle("\n".join(textwrap.fill(line, 120) for line in title.split("\n")), fontsize=11)
@@ -141,7 +141,7 @@ def plot(run: RecedingRun, lower: np.ndarray, upper: np.ndarray, name: str, data
 
 
 def delay_str(data: dict[str, Any]) -> str:
-    """", plan 10 ms late (compensated)" for a case with a compute delay, "" otherwise."""
+    """", plan 10 ms late (compensated)" for a case with a compute delay (either solver), "" otherwise."""
     if not data.get("compute_delay"):
         return ""
     return f", plan {1e3 * data['compute_delay']:g} ms late" + (" (compensated)" if data.get("compensate_delay") else "")
@@ -152,9 +152,7 @@ def solver_str(data: dict[str, Any]) -> str:
     if data.get("solver") != "rti":
         return ""
     damping = "" if data.get("rti_damping") in (None, RTI_DAMPING) else f", damping {data['rti_damping']:g}"
-    delay = f", plan applied {1e3 * data['compute_delay']:g} ms late" if data.get("compute_delay") else ""
-    delay += ", compensated" if data.get("compensate_delay") else ""
-    return f", solver RTI ({data['rti_iterations']} Gauss-Newton step{'s' if data['rti_iterations'] > 1 else ''} per plan{damping}{delay})"
+    return f", solver RTI ({data['rti_iterations']} Gauss-Newton step{'s' if data['rti_iterations'] > 1 else ''} per plan{damping})"
 
 
 def bound_numbers() -> dict[str, dict[str, Any]]:
@@ -250,7 +248,7 @@ def rti_table() -> str:
         groups.setdefault(path.with_name(path.name.split("_rti")[0] + ".json"), []).append(path)
     for base, variants in groups.items():
         cases = [("IPOPT", json.loads(base.read_text()))] if base.exists() else []
-        cases += [(solver_str(d)[len(", solver "):], d) for d in (json.loads(v.read_text()) for v in variants)]
+        cases += [(solver_str(d)[len(", solver "):] + delay_str(d), d) for d in (json.loads(v.read_text()) for v in variants)]
         for solver, d in cases:
             done = "25 s" if d["diverged_at"] is None else f"diverged at {d['diverged_at']:.2f} s"
             mx = d["max_abs_error_after"] if d["diverged_at"] is None else None
