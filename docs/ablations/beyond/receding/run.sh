@@ -70,6 +70,9 @@ for s in "5 5" "5.5 5.5" "6 6" "5 2.5" "5.5 2.5" "6 2.5" "6.5 2.5" "15 1.25" "15
   set -- $s
   $PY --band-scale "$1" "$2" --horizon 20 --solver rti
 done
+# three steps per plan on the narrowest band's two points RTI failed (run after seeing the one-step results)
+$PY --band-scale 6 2.5 --horizon 20 --solver rti --rti-iterations 3
+$PY --band-scale 15 1.5 --horizon 20 --solver rti --rti-iterations 3
 # the same first 22 cases with the planner's damping at 1e-6 instead of 1e-9 (run first, before 1e-9 was made the
 # default; each written as <case>_rti_damp1e-06.*): add --rti-damping 1e-6 to the lines above
 # the plan's computing time in the loop: each plan reaches the plant d late (the previous input held meanwhile),
