@@ -167,8 +167,8 @@ def replayed_fit(states: Array, estimates: Array, spacing: float, memory: float,
     if not 0.0 < spacing < memory:
         raise ValueError(f"need 0 < spacing < memory, got {spacing} and {memory}")
     fit = RecursiveLeastSquares(feature_count(states.shape[1], degree), estimates.shape[1], 1.0 - spacing / memory, p0)
-    for x, dhat in zip(states, estimates):
-        if np.all(np.isfinite(x)) and np.all(np.isfinite(dhat)):
+    with np.errstate(all="ignore"):  # a non-finite row gives non-finite features, which update refuses
+        for x, dhat in zip(states, estimates):
             fit.update(polynomial_features(x, degree), dhat)
     return fit
 

@@ -310,26 +310,14 @@ def predicted_state(model_p: Any, x: Array, u: Array, t: float, steps: int, step
     return np.asarray(x, dtype=float)
 
 
-def _rti_plan(rti: RTIPlanner, st: RecedingSettings, x: Array, t: float, dhat: Array,
-              fit: RecursiveLeastSquares | None, prev: Solution | None, known: Plant, f_known: Any, reference: Any,
-              lower: Array, upper: Array, bound: float, x_measured: Array) -> Solution:
-    """One plan by real-time iteration (:mod:`dobc_ros.analysis.rti`), as a :class:`Solution`, from ``x`` at ``t``
-    (the measured state, or the one predicted for when the plan acts); the held terms of the model are anchored at
-    ``x_measured``, the state ``dhat`` belongs to (:func:`planning_model`).
-
-    The first plan is solved to convergence by IPOPT from :func:`~dobc_ros.analysis.verify.initial_guesses`'
-    exact-tracking guess (an MPC is initialised before it starts; undamped Gauss-Newton from a far guess can cycle,
-    :mod:`dobc_ros.analysis.rti`), every later one takes ``rti_iterations`` steps from the previous plan shifted.
-    Its status is ``"rti"``, or ``"rti: QP not converged"`` / ``"rti: not finite"`` (then not usable: the run falls
-    back to the previous plan shifted)."""
-    if prev is None:
-        f = planning_model(st, f_known, rti.n, rti.m, x_measured, dhat, fit)
-        p = Problem(f, rti.n, rti.m, reference, x.copy(), x.copy(), lower, upper, t, st.horizon, st.interval,
-                    st.substeps, t, st.objective, bound)
-        _, Xg, Ug = initial_guesses(known, p, 1)[0]
-        return solve(p, Xg, Ug, "exact-tracking (first plan: IPOPT)", max_iter=st.max_iter, tol=st.tol)
-    Xg, Ug = _shifted(prev, st.replan)
-    plan = rti.plan(x, t, Xg, Ug, planning_parameters(st, rti.m, x_measured, dhat, fit), st.rti_iterations)
+def _rti_plan(rti: RTIPlanner, st: RecedingSettings, x: Array, t: float, X: Array, U: Array, p: Array) -> Solution:
+    """One plan after the first by real-time iteration (:mod:`dobc_ros.analysis.rti`): ``rti_iterations`` steps
+    from ``(X, U)`` (the previous plan shifted), from ``x`` at ``t`` (the measured state, or the one predicted for
+    when the plan acts), with the model parameters ``p`` (:func:`planning_parameters`, anchored at the measured
+    state), as a :class:`Solution`. The first plan is IPOPT's (undamped Gauss-Newton from a far guess can cycle,
+    :mod:`dobc_ros.analysis.rti`). Its status is ``"rti"``, or ``"rti: QP not converged"`` / ``"rti: not finite"``
+    (then not usable: the run falls back to the previous plan shifted)."""
+    plan = rti.plan(x, t, X, U, p, st.rti_iterations)
     finite = plan.finite and bool(np.all(np.isfinite(plan.X)) and np.all(np.isfinite(plan.U)))
     status = "rti" if plan.qp_converged and finite else ("rti: not finite" if not finite else "rti: QP not converged")
     grid_t = rti.grid_times(t)
@@ -393,11 +381,13 @@ def run_receding(values: Mapping[str, Any], lower: Array, upper: Array, duration
         observer = build_observer({**values, "observer_drive": "applied_input", "control_rate": 1.0 / st.step})
         observer.zhat = np.asarray(values["initial_disturbance_estimate"], dtype=float) - observer.K @ x[-m:]
     bound = float(values["divergence_bound"])
-    rti = (RTIPlanner(parametric_planning_model(st, f_known, n, m), n, m, reference, lower, upper, st.horizon,
-                      st.interval, st.substeps, st.rti_damping) if st.solver == "rti" else None)
     sub = int(round(st.interval / st.step))
     held = int(round(st.compute_delay / st.step))  # plant steps the previous input stays applied after t_k
-    model_p = parametric_planning_model(st, f_known, n, m) if st.compensate_delay and held else None
+    # the model with its held terms as a parameter: RTI's plans and the delay's prediction (built once)
+    model_p = (parametric_planning_model(st, f_known, n, m) if st.solver == "rti" or (st.compensate_delay and held)
+               else None)
+    rti = (RTIPlanner(model_p, n, m, reference, lower, upper, st.horizon, st.interval, st.substeps, st.rti_damping)
+           if st.solver == "rti" else None)
     plans = int(duration / (st.replan * st.interval) + 1e-9)
     ts: list[float] = []
     xs: list[Array] = []
@@ -414,21 +404,21 @@ def run_receding(values: Mapping[str, Any], lower: Array, upper: Array, duration
         else:
             dhat = observer.estimate(x) if observer is not None else np.zeros(m)
         x_plan, t_plan = x, t
+        p_now = planning_parameters(st, m, x, dhat, fit)  # the held terms, anchored at the measured state
         if st.compensate_delay and held and us:  # plan from the state the plan will act on
-            x_plan = predicted_state(model_p, x, us[-1], t, held, st.step, planning_parameters(st, m, x, dhat, fit))
+            x_plan = predicted_state(model_p, x, us[-1], t, held, st.step, p_now)
             t_plan = t + held * st.step
-        if rti is not None:
-            sol = _rti_plan(rti, st, x_plan, t_plan, dhat, fit, prev, known, f_known, reference, lower, upper, bound,
-                            x)
+        if prev is not None:
+            Xg, Ug = _shifted(prev, st.replan)
+        if rti is not None and prev is not None:
+            sol = _rti_plan(rti, st, x_plan, t_plan, Xg, Ug, p_now)
             retried = False
-        else:
+        else:  # IPOPT: every plan with solver "ipopt", the first with "rti" (an MPC is initialised before it starts)
             f = planning_model(st, f_known, n, m, x, dhat, fit)  # anchored at the measured state, as dhat
             p = Problem(f, n, m, reference, x_plan.copy(), x_plan.copy(), lower, upper, t_plan, st.horizon,
                         st.interval, st.substeps, t_plan, st.objective, bound)
             if prev is None:
                 _, Xg, Ug = initial_guesses(known, p, 1)[0]
-            else:
-                Xg, Ug = _shifted(prev, st.replan)
             sol = solve(p, Xg, Ug, "warm" if prev is not None else "exact-tracking", max_iter=st.max_iter, tol=st.tol)
             retried = not _usable(sol)
         if retried:  # once more with the nodes on the reference (a warm start near an escape can give nan)
@@ -437,8 +427,6 @@ def run_receding(values: Mapping[str, Any], lower: Array, upper: Array, duration
             again.seconds += sol.seconds
             sol = again
         fallback = prev is not None and not _usable(sol)
-        if fallback and rti is not None and prev is not None:  # the ipopt path has its guess already
-            Xg, Ug = _shifted(prev, st.replan)
         run.plans.append({"t": t, "t_plan": t_plan, "x_plan": x_plan.tolist(), "status": sol.status,
                           "success": sol.success, "iterations": sol.iterations, "seconds": sol.seconds,
                           "objective": sol.objective, "retried": retried, "fallback": fallback})

@@ -213,10 +213,7 @@ class RTIPlanner:
         """The l2 cost of ``U`` by single shooting from ``x_start``: the same grid, weights and RK4 as a plan, no
         nodes (so no defects); what a plan's input actually costs under the planning model."""
         N, S, m, nm = self.N, self.S, self.m, self.nm
-        tg = self.grid_times(t_start)
-        yd = reference_outputs(self.reference, tg)
-        w = _trapezoid_weights(tg, t_start)
-        t_nodes = _stage_times(t_start + self.h * np.arange(N))
+        _, yd, w, t_nodes = self._grid(t_start)
         x = np.asarray(x_start, dtype=float)
         y = [x[:m]]
         for k in range(N):
@@ -224,6 +221,13 @@ class RTIPlanner:
             y.extend(states[:, :m])
             x = states[-1]
         return float(np.sum(w * np.sum((yd - np.asarray(y)) ** 2, axis=1)))
+
+    def _grid(self, t_start: float) -> tuple[Array, Array, Array, Array]:
+        """A plan's cost grid from ``t_start``: times (N*S + 1,), ``y_d`` there (N*S + 1, m), trapezoid weights
+        (N*S + 1,), and the intervals' start times for the model (N,)."""
+        tg = self.grid_times(t_start)
+        return (tg, reference_outputs(self.reference, tg), _trapezoid_weights(tg, t_start),
+                _stage_times(t_start + self.h * np.arange(self.N)))
 
     def grid_times(self, t_start: float) -> Array:
         """Cost-grid times of a plan starting at ``t_start``: the start and every substep end, (N*S + 1,)."""
@@ -260,11 +264,8 @@ class RTIPlanner:
         pv = np.asarray(p, dtype=float).reshape(-1)
         if pv.size != self._p_size:
             raise ConfigError(f"model parameter of size {pv.size}, expected {self._p_size}")
-        tg = self.grid_times(t_start)
-        yd = reference_outputs(self.reference, tg)  # (N S + 1, m)
-        w = _trapezoid_weights(tg, t_start)
+        _, yd, w, t_nodes = self._grid(t_start)
         sw = np.sqrt(w)[:, None]
-        t_nodes = _stage_times(t_start + self.h * np.arange(N))
         P = np.tile(pv[:, None], (1, N))
         qp_iter, qp_ok, objective = 0, True, np.nan
         for _ in range(max(1, int(iterations))):

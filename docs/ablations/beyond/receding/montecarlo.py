@@ -28,10 +28,8 @@ from dobc_ros.analysis.tracking_bound import scaled_band
 from dobc_ros.core.config import load_params_file, validate
 from dobc_ros.montecarlo import DEFAULT_RANGES, perturb, run_seeds
 
-HERE = Path(__file__).resolve().parent
-ROOT = HERE.parents[3]
-BANDS = {"printed": (1.0, 1.0), "working": (15.0, 2.5)}
-TRANSIENT = 5.0
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from run import BANDS, HERE, ROOT, TRANSIENT  # noqa: E402  (the case runner beside this file: one set of bands)
 
 
 def base_values(band: str) -> dict[str, Any]:

@@ -220,10 +220,7 @@ def table() -> str:
             model = d["model"] + (f" (degree {d['learn_degree']})" if d.get("learn_degree") not in (None, 2) else "")
             if d.get("learn_from"):
                 model += f", fit started from the log {d['learn_from']}"
-            model += delay_str(d)
-            if d.get("solver") == "rti":
-                model += f", **RTI** ({d['rti_iterations']} Gauss-Newton step{'s' if d['rti_iterations'] > 1 else ''} per plan"
-                model += f", damping {d['rti_damping']:g})" if d.get("rti_damping") not in (None, RTI_DAMPING) else ")"
+            model += delay_str(d) + solver_str(d)
             rows.append(f"| {model} | {d['horizon_s']:g} | {d['replan_s']:g} | {d['objective']} | {done} | {mx} | "
                         f"{eff_m} | {rms} | {eff_r} | {sat} | {d['solves']}: {status} | "
                         f"{d['solve_seconds_mean']:.3f} / {d['solve_seconds_max']:.2f} | {d['wall_seconds']:g} |")
@@ -254,9 +251,9 @@ def rti_table() -> str:
             mx = d["max_abs_error_after"] if d["diverged_at"] is None else None
             band = d["band"] if d["band"] in b else None
             eff = "—" if mx is None or band is None else fmt(np.divide(mx, b[band]["max"]))
-            times = "—" if "solve_seconds_median" not in d else (
-                f"{1e3 * d['solve_seconds_median']:.3g} / {1e3 * d['solve_seconds_p99']:.3g} / {1e3 * d['solve_seconds_max']:.3g}")
-            if times == "—":
+            if "solve_seconds_median" in d:
+                times = f"{1e3 * d['solve_seconds_median']:.3g} / {1e3 * d['solve_seconds_p99']:.3g} / {1e3 * d['solve_seconds_max']:.3g}"
+            else:  # a case run before the median and p99 were kept
                 times = f"mean {1e3 * d['solve_seconds_mean']:.3g}, max {1e3 * d['solve_seconds_max']:.3g}"
             status = ", ".join(f"{k} {v}" for k, v in d["status_counts"].items())
             rows.append(f"| {base.stem} | {solver} | {done} | {'—' if mx is None else fmt(mx)} | {eff} | "
