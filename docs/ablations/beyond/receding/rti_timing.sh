@@ -10,7 +10,7 @@ cd "$(dirname "$0")"
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 {
-echo "# kind duration_s plans user_s sys_s wall_s   ($(date -u +%FT%TZ), $(nproc) CPUs)"
+echo "# kind duration_s plans user_s sys_s wall_s   ($(date -u +%FT%TZ), $(nproc) CPUs, load average before: $(cut -d' ' -f1-3 /proc/loadavg))"
 for rep in 1 2 3; do
   for kind in "rti 5" "ipopt 1" "rti 25" "ipopt 3"; do
     set -- $kind
@@ -21,6 +21,7 @@ for rep in 1 2 3; do
     echo "$1 $2 $plans $(cat "$tmp/time")"
   done
 done
+echo "# load average after: $(cut -d' ' -f1-3 /proc/loadavg)"
 } > "$tmp/rows"
 cat "$tmp/rows"
 # per plan = (CPU of the long run - CPU of the short run) / (plans of the long - plans of the short), per repeat
