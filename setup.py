@@ -11,7 +11,8 @@ from setuptools import find_packages, setup
 from setuptools.command.build_py import build_py
 
 PACKAGE = "dobc_ros"
-NODES = ["plant_simulator", "disturbance_observer", "adaptive_fuzzy_controller", "reference_generator", "mujoco_robot"]
+NODES = ["plant_simulator", "disturbance_observer", "adaptive_fuzzy_controller", "reference_generator", "mujoco_robot",
+         "receding_controller"]
 ROS_WHEELS = ["rclpy", "rmw-fastrtps-cpp", "std-msgs", "geometry-msgs", "sensor-msgs", "diagnostic-msgs", "rosgraph-msgs"]
 
 class BuildPyWithConfigs(build_py):

@@ -17,7 +17,7 @@ subscribes to ``state`` and ``command`` and reports:
   wake-up, the difference is too small; a third process's view, as the issue's table);
 * **publish-to-publish latency** p50/p99: the command's source timestamp minus its state's (the writers'
   timestamps at ``publish``, one system clock): the loop's own latency without the observer's scheduling;
-* **tracking RMS** of e = y_d - y after ``--transient`` s, from the received states and y_d(t) of the same
+* **tracking RMS** (and max |e|, per output) of e = y_d - y after ``--transient`` s, from the received states and y_d(t) of the same
   config (:func:`dobc_ros.core.build.build_reference`, t = stamp - t0), against ``dobc-sim --mode sampled``
   on the same config (:func:`dobc_ros.core.simulate.simulate`); ``rms_ratio`` is the larger of the two
   outputs' ratios;
@@ -120,7 +120,8 @@ def figures(obs: Observer, values: dict[str, Any], duration: float, transient: f
     K = int(round(duration * rate))
     stamps = sorted(obs.states)
     if not stamps:
-        return dict(ticks_seen=0.0, answered=0.0, first_k=-1, latency_ms=percentiles([]), publish_latency_ms=percentiles([]), rms=[float("nan")] * 2, rms_ratio=float("nan"))
+        return dict(ticks_seen=0.0, answered=0.0, first_k=-1, latency_ms=percentiles([]), publish_latency_ms=percentiles([]), rms=[float("nan")] * 2,
+                    max_abs_error=[float("nan")] * 2, rms_ratio=float("nan"))
     # t0: the first sample's stamp; a completed run's last state is x_K, so a late observer's missed start shows
     t0 = stamps[0]
     if completed and stamps[-1] - stamps[0] < K * T_ns:
@@ -143,10 +144,36 @@ def figures(obs: Observer, values: dict[str, Any], duration: float, transient: f
     yd = np.array([ref(tk, n)[0] for tk in t]).reshape(len(t), m)
     e = (yd - x1)[t >= transient]
     rms = np.sqrt(np.mean(e ** 2, axis=0)) if len(e) else np.full(m, np.nan)
+    max_e = np.max(np.abs(e), axis=0) if len(e) else np.full(m, np.nan)
     return dict(ticks_seen=published / expected, answered=len(answered) / max(len(inside), 1), first_k=int(first_k),
                 observer_lost=published - len(inside),
                 states=len(inside), commands=len(answered), latency_ms=percentiles(lat), publish_latency_ms=percentiles(pub),
-                rms=rms.tolist(), rms_ratio=float(np.max(rms / sim_rms)))
+                rms=rms.tolist(), max_abs_error=max_e.tolist(), rms_ratio=float(np.max(rms / sim_rms)))
+
+
+def offline_rms(values: dict[str, Any], duration: float, transient: float, controller: str) -> np.ndarray:
+    """RMS of e after ``transient`` s (m,) of the offline loop the lockstep suite equals: ``dobc-sim --mode
+    sampled``, or for the receding controller :func:`dobc_ros.analysis.receding.run_receding` of its settings."""
+    if controller == "receding":
+        from dobc_ros.analysis.receding import run_receding, settings_from_values
+
+        run = run_receding(values, np.asarray(values["saturation_lower"]), np.asarray(values["saturation_upper"]),
+                           duration, settings_from_values(values))
+        e = run.e[run.t >= transient]
+    else:
+        sim = simulate(values, "sampled", duration)
+        e = sim.column("e")[sim.data[:, 0] >= transient]
+    return np.sqrt(np.mean(e ** 2, axis=0))
+
+
+def plan_summary(logdir: Path) -> str:
+    """The receding controller's ``plan summary`` log line of a run (plans, computing time p50 / p99 / max, how
+    many took longer than the compute delay), or "" (another controller)."""
+    log = logdir / "receding_controller.log"
+    if not log.exists():
+        return ""
+    lines = [ln for ln in log.read_text(errors="replace").splitlines() if "plan summary: " in ln]
+    return lines[-1].split("plan summary: ", 1)[1] if lines else "no summary (the node did not end cleanly)"
 
 
 def set_fifo(priority: int) -> None:
@@ -161,7 +188,8 @@ def set_fifo(priority: int) -> None:
 
 
 def run_once(obs: Observer, config: Path, duration: float, domain_id: int, composed: bool, env_extra: dict[str, str],
-             logdir: Path, during: Callable[[float], None] | None = None, record: Path | None = None) -> dict[str, Any]:
+             logdir: Path, during: Callable[[float], None] | None = None, record: Path | None = None,
+             controller: str = "adaptive_fuzzy") -> dict[str, Any]:
     """One ``dobc-launch --mode realtime`` run watched by ``obs``: exit code, load before/after; ``during`` is
     called between spin slices with the seconds since the start (bench/rt_joiners.py starts its joiners there);
     ``record``: a ``msg-tools bag record -a`` into that folder all through the run (its CPU is not counted)."""
@@ -174,7 +202,8 @@ def run_once(obs: Observer, config: Path, duration: float, domain_id: int, compo
         env["PYTHONPATH"] = tree + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     cmd = [LAUNCH, "--mode", "realtime", "--config", str(config), "--duration", str(duration), "--quiet",
            "--log-dir", str(logdir), "--domain-id", str(domain_id)] + (["--composed"] if composed else []) \
-        + (["--transport", env_extra["transport"]] if "transport" in env_extra else [])
+        + (["--transport", env_extra["transport"]] if "transport" in env_extra else []) \
+        + (["--controller", controller] if controller != "adaptive_fuzzy" else [])
     if "taskset" in env_extra:
         cmd = ["taskset", "-c", env_extra["taskset"], *cmd]
     if "chrt" in env_extra:  # SCHED_FIFO at this priority, inherited by every process and thread of the run
@@ -289,6 +318,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--set", action="append", default=[], metavar="PARAM=YAML", help="extra parameter for every node (also in a node's own section that sets it)")
     ap.add_argument("--record", action="store_true", help="a msg-tools bag record -a all through every run")
     ap.add_argument("--domain-id", type=int, default=214)
+    ap.add_argument("--controller", choices=("adaptive_fuzzy", "receding"), default="adaptive_fuzzy",
+                    help="dobc-launch --controller; receding: the RMS is compared with the offline run_receding of "
+                         "the same settings (what the lockstep suite equals), not with dobc-sim")
     ap.add_argument("--json", type=Path)
     a = ap.parse_args(argv)
     import yaml
@@ -305,11 +337,9 @@ def main(argv: list[str] | None = None) -> int:
             for rate in a.rates:
                 cfg = config_with(a.config, Path(tmp) / f"rate{rate:g}.yaml", control_rate=float(rate), **extra)
                 values = validate(load_params_file(cfg))[0]
-                sim = simulate(values, "sampled", a.duration)
-                e = sim.column("e")[sim.data[:, 0] >= a.transient]
-                sims[rate] = np.sqrt(np.mean(e ** 2, axis=0))
-                print(f"dobc-sim --mode sampled {rate:g} Hz: RMS e after {a.transient:g} s "
-                      + " / ".join(f"{v:.5f}" for v in sims[rate]), flush=True)
+                sims[rate] = offline_rms(values, a.duration, a.transient, a.controller)
+                print(f"{'run_receding' if a.controller == 'receding' else 'dobc-sim --mode sampled'} {rate:g} Hz: "
+                      f"RMS e after {a.transient:g} s " + " / ".join(f"{v:.5f}" for v in sims[rate]), flush=True)
             for rep in range(a.repeats):
                 for rate in a.rates:
                     for lay in a.layouts:
@@ -319,16 +349,20 @@ def main(argv: list[str] | None = None) -> int:
                             key = f"{label} {lay} {rate:g}"
                             r = run_once(obs, cfg, a.duration, a.domain_id, lay == "composed", env,
                                          Path(tmp) / f"log-{label}-{lay}-{rate:g}-{rep}",
-                                         record=Path(tmp) / f"bag-{label}-{lay}-{rate:g}-{rep}" if a.record or env.get("record") else None)
+                                         record=Path(tmp) / f"bag-{label}-{lay}-{rate:g}-{rep}" if a.record or env.get("record") else None,
+                                         controller=a.controller)
                             r.update(figures(obs, values, a.duration, a.transient, sims[rate], r["code"] == 0, a.skip))
+                            r["plans"] = plan_summary(Path(tmp) / f"log-{label}-{lay}-{rate:g}-{rep}")
                             results.setdefault(key, []).append(r)
                             lat = r["latency_ms"]
                             print(f"repeat {rep + 1} {key} Hz: exit {r['code']}, ticks seen {100 * r['ticks_seen']:.2f} %, "
                                   f"answered {100 * r['answered']:.2f} %, latency p50/p99/max {lat['p50']:.3f}/{lat['p99']:.3f}/"
                                   f"{lat['max']:.3f} ms (publish to publish p50/p99 {r['publish_latency_ms']['p50']:.3f}/"
                                   f"{r['publish_latency_ms']['p99']:.3f} ms), first sample seen {r['first_k']}, "
-                                  f"lost by the observer {r.get('observer_lost')}, RMS ratio {r['rms_ratio']:.3f}, CPU {r['cpu_s']:.1f} s, "
-                                  f"load {r['load'][0]:.1f}-{r['load'][1]:.1f}",
+                                  f"lost by the observer {r.get('observer_lost')}, RMS ratio {r['rms_ratio']:.3f}, "
+                                  f"max |e| {' / '.join(f'{v:.5f}' for v in r['max_abs_error'])}, CPU {r['cpu_s']:.1f} s, "
+                                  f"load {r['load'][0]:.1f}-{r['load'][1]:.1f}"
+                                  + (f", receding plans: {r['plans']}" if r["plans"] else ""),
                                   flush=True)
                             if r["code"] != 0:
                                 print("  tail:", r["tail"].replace("\n", " | ")[-300:], flush=True)

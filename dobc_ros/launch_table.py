@@ -11,6 +11,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 NODE_NAMES = ("plant_simulator", "disturbance_observer", "adaptive_fuzzy_controller", "reference_generator")
+#: the controllers a run can use in the controller's place: the paper's, or the receding-horizon one (beyond the
+#: paper, :mod:`dobc_ros.nodes.receding_controller`)
+CONTROLLERS = ("adaptive_fuzzy_controller", "receding_controller")
 PACKAGE = "dobc_ros"
 DEFAULT_NAMESPACE = "/dobc"
 #: the node whose exit ends a run (at ``stop_time``, or when the loop diverges)
@@ -99,15 +102,34 @@ class Process:
     ends_run: bool
 
 
-def node_table(mode: str, duration: float, recorders: int = 0) -> list[NodeEntry]:
-    """The four nodes for ``mode`` (``lockstep``/``realtime``), running ``duration`` simulated seconds.
+def layout_problem(values: Mapping[str, object], controller: str) -> str | None:
+    """Why the validated parameter set ``values`` cannot run with ``controller`` (one of :data:`CONTROLLERS`), or
+    None: the receding controller publishes no virtual control and no fuzzy term, so the observer must be driven
+    by the applied input (``observer_drive: applied_input``) without ``observer_fuzzy_drive``."""
+    if controller not in CONTROLLERS:
+        return f"controller must be one of {', '.join(CONTROLLERS)}, got {controller!r}"
+    if controller == "receding_controller":
+        if values.get("observer_drive") != "applied_input":
+            return (f"the receding_controller publishes no virtual control: the observer needs observer_drive: "
+                    f"applied_input, the config has {values.get('observer_drive')!r}")
+        if values.get("observer_fuzzy_drive"):
+            return "the receding_controller publishes no fuzzy_term: observer_fuzzy_drive must be false"
+    return None
+
+
+def node_table(mode: str, duration: float, recorders: int = 0,
+               controller: str = "adaptive_fuzzy_controller") -> list[NodeEntry]:
+    """The four nodes for ``mode`` (``lockstep``/``realtime``), running ``duration`` simulated seconds, with
+    ``controller`` (one of :data:`CONTROLLERS`) as the controller.
 
     The plant gets ``stop_time`` and, in lockstep, waits for ``3 + recorders``
     state subscribers; in lockstep the other three follow the plant's ``/clock``
     (``use_sim_time``).
     """
+    if controller not in CONTROLLERS:
+        raise ValueError(f"controller must be one of {', '.join(CONTROLLERS)}, got {controller!r}")
     entries = []
-    for name in NODE_NAMES:
+    for name in (controller if n == "adaptive_fuzzy_controller" else n for n in NODE_NAMES):
         params: dict[str, object] = {"time_mode": mode}
         if name == PLANT:
             params["stop_time"] = float(duration)
@@ -119,7 +141,7 @@ def node_table(mode: str, duration: float, recorders: int = 0) -> list[NodeEntry
 
 
 def processes(mode: str, duration: float, recorders: int = 0, composed: bool = False,
-              external_plant: bool = False) -> list[Process]:
+              external_plant: bool = False, controller: str = "adaptive_fuzzy_controller") -> list[Process]:
     """The processes of a run: one per node of :func:`node_table`, or the one :data:`COMPOSED` process.
 
     ``external_plant`` leaves the plant simulator out (a robot or another
@@ -129,11 +151,14 @@ def processes(mode: str, duration: float, recorders: int = 0, composed: bool = F
     Raises
     ------
     ValueError
-        ``composed`` with ``external_plant`` (the composed process always creates the plant).
+        ``composed`` with ``external_plant`` (the composed process always creates the plant), or with the
+        receding controller (the composed process creates the paper's four nodes).
     """
     if composed and external_plant:
         raise ValueError("composed and external_plant exclude each other: the composed process always runs the plant")
-    entries = node_table(mode, duration, recorders)
+    if composed and controller != "adaptive_fuzzy_controller":
+        raise ValueError(f"composed runs the paper's four nodes: {controller} runs in its own process only")
+    entries = node_table(mode, duration, recorders, controller)
     if composed:
         return [Process(COMPOSED, entries, ends_run=True)]
     return [Process(e.name, [e], ends_run=e.name == PLANT) for e in entries if not (external_plant and e.name == PLANT)]

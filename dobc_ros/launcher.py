@@ -56,7 +56,7 @@ from .configs import DEFAULT_CONFIG, config_or_default
 from .core.config import SCHEMA, load_params_file, validate
 from .core.errors import DobcError
 from .exit_codes import ExitCode
-from .launch_table import DEFAULT_NAMESPACE, TRANSPORTS, node_table, transport_variables
+from .launch_table import DEFAULT_NAMESPACE, TRANSPORTS, layout_problem, node_table, transport_variables
 from .progress import Bar, wanted
 
 #: the largest ROS_DOMAIN_ID the DDS port mapping allows (ROS 2 recommends 0..101)
@@ -137,14 +137,19 @@ class Launch:
         Start the controller and the observer as managed nodes and drive them to ``active`` (module docstring).
     transport : {"default", "udp-loopback"}
         The children's DDS transports (:func:`transport_env`).
+    controller : str
+        The controller node (:data:`dobc_ros.launch_table.CONTROLLERS`): the paper's, or the receding-horizon one.
     """
 
     def __init__(self, config: str, mode: str, duration: float, record: str | None = None,
                  domain_id: int | None = None, network: bool = False, respawn: bool = False,
                  namespace: str = DEFAULT_NAMESPACE, logdir: str | None = None, composed: bool = False,
-                 external_plant: bool = False, managed: bool = False, transport: str = "default") -> None:
+                 external_plant: bool = False, managed: bool = False, transport: str = "default",
+                 controller: str = "adaptive_fuzzy_controller") -> None:
         if composed and external_plant:
             raise LaunchError("--composed and --external-plant exclude each other: the composed process runs the plant")
+        if composed and controller != "adaptive_fuzzy_controller":
+            raise LaunchError(f"--composed runs the paper's four nodes: --controller {controller} runs one process per node")
         self.config = str(Path(config).resolve())
         self.mode = mode
         self.duration = duration
@@ -163,7 +168,7 @@ class Launch:
         self.logdir = Path(logdir) if logdir else None
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
         self.respawns: dict[str, int] = {}
-        self.entries = {e.name: e for e in node_table(mode, duration, recorders=1 if record else 0)
+        self.entries = {e.name: e for e in node_table(mode, duration, recorders=1 if record else 0, controller=controller)
                         if not (external_plant and e.name == "plant_simulator")}
         #: the managed nodes (``managed: true``), driven to active by :meth:`bring_up`
         self.managed = [name for name in self.entries if managed and name in SCHEMA["managed"].nodes]
@@ -374,19 +379,26 @@ def _post(cmd: list[str], env: dict[str, str]) -> None:
 def command(config: str | None, mode: str, duration: float, record: str | None = None, plots: str | None = None,
             csv: str | None = None, domain_id: int | None = None, network: bool = False, respawn: bool = False,
             timeout: float | None = None, logdir: str | None = None, composed: bool = False, quiet: bool = False,
-            external_plant: bool = False, managed: bool = False, transport: str = "default") -> int:
+            external_plant: bool = False, managed: bool = False, transport: str = "default",
+            controller: str = "adaptive_fuzzy_controller") -> int:
     """Run the node suite (``config`` None: the default scenario); print errors as one line; return the exit code."""
     try:
         if not duration > 0:
             raise LaunchError(f"--duration must be > 0, got {duration}")
         config = config_or_default(config, "dobc-launch", quiet)
         values, _ = validate(load_params_file(config, DEFAULT_NAMESPACE))
+        why = layout_problem(values, controller)
+        if why is not None:
+            raise LaunchError(f"config {config}: {why}")
+        if controller != "adaptive_fuzzy_controller" and (plots or csv):
+            raise LaunchError("--plots and --csv read the paper's controller topics (virtual_control, tracking_error, "
+                              "fuzzy_weights), which the receding controller does not publish: use --record")
         tmp = None
         if (plots or csv) and not record:
             tmp = tempfile.mkdtemp(prefix="dobc-bag-")
             record = str(Path(tmp) / "bag")
         launch = Launch(config, mode, duration, record, domain_id, network, respawn, logdir=logdir, composed=composed,
-                        external_plant=external_plant, managed=managed, transport=transport)
+                        external_plant=external_plant, managed=managed, transport=transport, controller=controller)
         limit = timeout if timeout is not None else 60.0 + (30.0 if mode == "lockstep" else 2.0) * duration
         code: int = ExitCode.INTERRUPTED
 
@@ -453,6 +465,10 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar and no 'using config' line")
     p.add_argument("--managed", action="store_true",
                    help="controller and observer as managed (lifecycle) nodes, configured and activated by the launcher")
+    p.add_argument("--controller", choices=("adaptive_fuzzy", "receding"), default="adaptive_fuzzy",
+                   help="adaptive_fuzzy: the paper's controller; receding: the receding-horizon controller (beyond the "
+                        "paper: knows the band, needs the analysis extra and observer_drive: applied_input; "
+                        "docs/BEYOND_THE_PAPER.md section 6.8)")
     p.add_argument("--external-plant", action="store_true",
                    help="start every node but the plant simulator (a robot or mujoco_robot is the plant); the run ends "
                         "at --duration of its /clock (lockstep) or of wall time (realtime)")
@@ -463,7 +479,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Console entry point."""
     a = parser().parse_args(argv)
     return command(a.config, a.mode, a.duration, a.record, a.plots, a.csv, a.domain_id, a.network, a.respawn,
-                   a.timeout, a.log_dir, a.composed, a.quiet, a.external_plant, a.managed, a.transport)
+                   a.timeout, a.log_dir, a.composed, a.quiet, a.external_plant, a.managed, a.transport,
+                   f"{a.controller}_controller")
 
 
 if __name__ == "__main__":

@@ -6,6 +6,7 @@
     ros2 launch dobc_ros dobc.launch.py external_plant:=true          # every node but the plant simulator
     ros2 launch dobc_ros dobc.launch.py managed:=true                 # controller and observer as lifecycle nodes
     ros2 launch dobc_ros dobc.launch.py transport:=udp-loopback       # no shared memory (see below)
+    ros2 launch dobc_ros dobc.launch.py controller:=receding config:=.../receding_working.yaml  # beyond the paper
     ros2 launch dobc_ros dobc.launch.py --show-args                   # every argument, documented
 
 It runs what ``dobc-launch`` runs: the processes, nodes and launcher
@@ -103,8 +104,9 @@ def _processes(context, *args, **kwargs):
     namespace = LaunchConfiguration("namespace").perform(context)
     try:
         duration = float(LaunchConfiguration("duration").perform(context))
+        controller = f"{LaunchConfiguration('controller').perform(context)}_controller"
         table = processes(mode, duration, composed=_flag(context, "composed"),
-                          external_plant=_flag(context, "external_plant"))
+                          external_plant=_flag(context, "external_plant"), controller=controller)
     except ValueError as exc:
         raise RunFailed(str(exc)) from None
     managed, autostart = _flag(context, "managed"), _flag(context, "autostart")
@@ -162,6 +164,10 @@ def generate_launch_description():
         DeclareLaunchArgument("composed", default_value="false", choices=["true", "false"],
                               description="run the four nodes in one process (ros2 run dobc_ros composed): "
                                           "faster, but a fault of one node ends all four"),
+        DeclareLaunchArgument("controller", default_value="adaptive_fuzzy", choices=["adaptive_fuzzy", "receding"],
+                              description="adaptive_fuzzy: the paper's controller; receding: the receding-horizon "
+                                          "controller (beyond the paper: knows the band; needs casadi and "
+                                          "observer_drive: applied_input)"),
         DeclareLaunchArgument("external_plant", default_value="false", choices=["true", "false"],
                               description="run every node but the plant simulator (a robot or another simulator "
                                           "is the plant); the launch then runs until Ctrl-C"),

@@ -82,6 +82,19 @@ def test_rt_external_smoke(tmp_path):
     assert set(json.loads((tmp_path / "rt.json").read_text())["summary"]) == {"here composed 100", "here processes 100"}
 
 
+def test_rt_external_receding_smoke(tmp_path):
+    """--controller receding (the receding controller node, its plans in a child process; casadi needed), then
+    the section 6.8 table script on its JSON."""
+    pytest.importorskip("casadi")
+    out = _run("rt_external.py", "--controller", "receding", "--config", str(ROOT / "config" / "receding_working.yaml"),
+               "--layouts", "processes", "--rates", "100", "--duration", "1.5", "--repeats", "1", "--skip", "0.5",
+               "--transient", "0.5", "--domain-id", DOMAIN, "--json", str(tmp_path / "rt.json"))
+    assert "run_receding 100 Hz" in out and "| here processes 100 |" in out and "receding plans: plans" in out, out
+    table = subprocess.run([sys.executable, str(ROOT / "docs" / "ablations" / "beyond" / "receding" / "rt_table.py"),
+                            str(tmp_path / "rt.json")], capture_output=True, text=True, timeout=60)
+    assert table.returncode == 0 and "| rt 100 Hz |" in table.stdout, table.stdout + table.stderr
+
+
 @pytest.mark.timeout(300)
 def test_rt_joiners_smoke(tmp_path):
     """rt_joiners with the nodes on the udp-loopback transport, then rt_joiners_table on its JSON."""

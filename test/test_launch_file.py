@@ -26,7 +26,8 @@ from dobc_ros.launch_table import NODE_NAMES, PLANT, node_table
 
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCH_FILE = ROOT / "launch" / "dobc.launch.py"
-ARGUMENTS = {"config", "mode", "duration", "composed", "external_plant", "managed", "autostart", "namespace", "transport"}
+ARGUMENTS = {"config", "mode", "duration", "composed", "external_plant", "managed", "autostart", "namespace", "transport",
+             "controller"}
 MANAGED = ("disturbance_observer", "adaptive_fuzzy_controller")
 
 

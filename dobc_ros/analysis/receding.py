@@ -37,7 +37,8 @@ With ``solver="ipopt"`` this is not real time: one replanning takes tens to
 hundreds of milliseconds of IPOPT (reported per run). It answers "how close can
 a causal controller with preview get to the bound". ``solver="rti"`` makes each
 plan one Gauss-Newton step from the previous one (:mod:`dobc_ros.analysis.rti`),
-a few milliseconds for H = 1 s; neither is a node.
+a few milliseconds for H = 1 s; that one also runs as a node
+(:class:`RecedingController`, :mod:`dobc_ros.nodes.receding_controller`).
 """
 
 from __future__ import annotations
@@ -326,11 +327,273 @@ def _rti_plan(rti: RTIPlanner, st: RecedingSettings, x: Array, t: float, X: Arra
                     seconds=plan.seconds, guess="rti")
 
 
+def settings_from_values(values: Mapping[str, Any]) -> RecedingSettings:
+    """The :class:`RecedingSettings` of the ``receding_*`` parameters (:data:`dobc_ros.core.config.SCHEMA`): the
+    real-time iteration, at the control period."""
+    return RecedingSettings(interval=float(values["receding_interval"]), horizon=int(values["receding_horizon"]),
+                            replan=int(values["receding_replan"]), substeps=int(values["receding_substeps"]),
+                            model=str(values["receding_model"]), step=1.0 / float(values["control_rate"]),
+                            learn_memory=float(values["receding_learn_memory"]),
+                            learn_every=int(values["receding_learn_every"]), solver="rti",
+                            rti_iterations=int(values["receding_iterations"]),
+                            rti_damping=float(values["receding_damping"]),
+                            compute_delay=float(values["receding_compute_delay"]),
+                            compensate_delay=bool(values["receding_compensate_delay"]))
+
+
+class RecedingController:
+    """The receding-horizon controller, one plant sample at a time: what :func:`run_receding` and the
+    ``receding_controller`` node (:mod:`dobc_ros.nodes.receding_controller`) both call, so they cannot drift apart.
+
+    At sample ``J = round((t - t_start) / step)``: with ``model="learned"``, every ``learn_every``-th sample
+    (``J > 0``) first adds the pair ``(x, dhat)`` to the fit; at a replanning instant (every ``replan * interval``
+    from ``t_start``; the first sample at or after it, if a real-time caller skipped it) it plans (the first plan
+    by IPOPT, later ones by ``settings.solver``, with the retry and fallback of the module docstring); then it
+    returns the input for ``[t, t + step)``: the plan's interval input clipped to the band, or, during the
+    ``compute_delay`` after a replanning instant, the input of the sample before (the plan has not arrived).
+
+    Parameters
+    ----------
+    values : mapping
+        Validated parameters: plant and its model parameters, ``initial_state`` (the symbolic model is
+        checked there), the reference, ``divergence_bound``.
+    lower, upper : ndarray, shape (m,)
+        Input band (known to the controller: an assumption beyond the paper).
+    settings : RecedingSettings
+        ``step`` is the sample period [s] the caller calls :meth:`step` at.
+    t_start : float
+        Time [s] of the first sample (the first replanning instant).
+    initial_fit : RecursiveLeastSquares, optional
+        ``model="learned"``: start the fit from a copy of this one (:func:`run_receding`).
+    known : Plant, optional
+        The plant whose ``dynamics`` the plans use (default: :func:`nominal_plant`; ``model="true"`` passes the
+        true plant).
+
+    Attributes
+    ----------
+    plans : list of dict
+        Per plan: ``t``, ``t_plan``, ``x_plan``, ``status``, ``success``, ``iterations``, ``seconds``,
+        ``objective``, ``retried``, ``fallback`` (:class:`RecedingRun`).
+    first_plan : Solution or None
+    """
+
+    def __init__(self, values: Mapping[str, Any], lower: Array, upper: Array, settings: RecedingSettings,
+                 t_start: float = 0.0, initial_fit: RecursiveLeastSquares | None = None,
+                 known: Plant | None = None) -> None:
+        st = settings
+        st.check()
+        self.st = st
+        self.n, self.m = n, m = int(values["n"]), int(values["m"])
+        self.lower, self.upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+        self.reference = build_reference(values)
+        self.known = known if known is not None else nominal_plant(values)
+        self.f_known = checked_dynamics(self.known, np.asarray(values["initial_state"], dtype=float))
+        forgetting = 1.0 - st.learn_every * st.step / st.learn_memory
+        self.fit = (RecursiveLeastSquares(feature_count(n * m, st.learn_degree), m, forgetting)
+                    if st.model == "learned" else None)
+        if initial_fit is not None:
+            if self.fit is None or initial_fit.theta.shape != self.fit.theta.shape:
+                raise ConfigError(f"initial_fit needs model 'learned' and Theta of shape "
+                                  f"{None if self.fit is None else self.fit.theta.shape}, got model {st.model!r} and "
+                                  f"{initial_fit.theta.shape}")
+            self.fit = copy.deepcopy(initial_fit)
+            self.fit.forgetting = forgetting
+        self.bound = float(values["divergence_bound"])
+        self.sub = int(round(st.interval / st.step))
+        self.period = self.sub * st.replan  # samples between two replanning instants
+        self.held = int(round(st.compute_delay / st.step))  # samples the previous input stays applied after t_k
+        # the model with its held terms as a parameter: RTI's plans and the delay's prediction (built once)
+        self.model_p = (parametric_planning_model(st, self.f_known, n, m)
+                        if st.solver == "rti" or (st.compensate_delay and self.held) else None)
+        self.rti = (RTIPlanner(self.model_p, n, m, self.reference, self.lower, self.upper, st.horizon, st.interval,
+                               st.substeps, st.rti_damping) if st.solver == "rti" else None)
+        self.t_start = float(t_start)
+        self.plans: list[dict[str, Any]] = []
+        self.first_plan: Solution | None = None
+        self.prev: Solution | None = None  # the plan in force
+        self.plan_index = 0  # the sample the plan in force was made at
+        self.next_plan = 0  # the sample index of the next replanning instant
+        self.u_prev: Array | None = None  # the input of the sample before
+        self.prepared: tuple[Array, Array] | None = None  # (x, dhat) of the first plan made by prepare(), until the first step
+        self.pending: PlanRequest | None = None  # a plan requested and not committed yet
+
+    def prepare(self, x: Array, dhat: Array) -> None:
+        """Make the first plan now, from ``x`` and ``dhat`` at ``t_start`` (an MPC is initialised before the loop
+        starts: IPOPT's first plan takes far longer than a real-time one). The first :meth:`step` uses it if it
+        is sample 0 with this state and estimate to 1e-9 (an observer's ``Dhat(0)`` comes back through ``zhat + K
+        x_n``, so rounded); otherwise (a real-time caller whose first sample is a later one) it plans at once,
+        from the prepared plan shifted, as from any previous plan."""
+        req = self.request(self.t_start, x, dhat)
+        assert req is not None
+        self.commit(req, self.make_plan(req))
+        self.prepared = (np.array(x, dtype=float), np.array(dhat, dtype=float))
+
+    def rehearsal(self) -> PlanRequest:
+        """A request like the second plan's, from the plan in force (prepared) at its own first state, without
+        changing anything: for a plan process to make once before the loop starts, so that its first real plan
+        does not pay first-call costs."""
+        assert self.prev is not None, "prepare() first"
+        x = np.asarray(self.prev.X[0], dtype=float)
+        dhat = np.asarray(self.prepared[1] if self.prepared is not None else np.zeros(self.m), dtype=float)
+        Xg, Ug = _shifted(self.prev, self.st.replan)
+        return PlanRequest(self.plan_index + self.period, self.t_start + self.period * self.st.step, x, dhat,
+                           planning_parameters(self.st, self.m, x, dhat, self.fit),
+                           np.clip(self.prev.U[0], self.lower, self.upper), Xg, Ug)
+
+    def set_band(self, lower: Array, upper: Array) -> None:
+        """Plan inside ``[lower, upper]`` (m,) from the next plan on, and clip to it from the next sample."""
+        lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+        if lower.shape != self.lower.shape or upper.shape != self.upper.shape or np.any(lower > upper):
+            raise ConfigError(f"band must be two arrays of {self.m} with lower <= upper, got {lower}, {upper}")
+        self.lower, self.upper = lower, upper
+        if self.rti is not None:
+            self.rti.lower, self.rti.upper = lower, upper
+
+    def set_reference(self, reference: Any) -> None:
+        """Plan with ``reference`` from the next plan on (a live change of the reference parameters)."""
+        self.reference = reference
+        if self.rti is not None:
+            self.rti.reference = reference
+
+    def set_iteration(self, iterations: int, damping: float) -> None:
+        """The real-time iteration's Gauss-Newton steps per plan and Levenberg-Marquardt term, from the next plan."""
+        if iterations < 1 or not damping >= 0.0:
+            raise ConfigError(f"need iterations >= 1 and damping >= 0, got {iterations}, {damping}")
+        self.st.rti_iterations, self.st.rti_damping = int(iterations), float(damping)
+        if self.rti is not None:
+            self.rti.rho = float(damping)
+
+    def index(self, t: float) -> int:
+        """The sample index ``J`` of time ``t`` [s]."""
+        return int(round((t - self.t_start) / self.st.step))
+
+    def step(self, t: float, x: Array, dhat: Array) -> Array:
+        """The input for ``[t, t + step)`` given the state ``x`` (n*m,) and disturbance estimate ``dhat`` (m,) at
+        ``t`` (class docstring), shape (m,); a plan due at this sample is made here, before the input is chosen.
+        :meth:`request`, :meth:`make_plan`, :meth:`commit` and :meth:`input_at` in one call."""
+        req = self.request(t, x, dhat)
+        if req is not None:
+            self.commit(req, self.make_plan(req))
+        return self.input_at(self.index(t))
+
+    def request(self, t: float, x: Array, dhat: Array) -> PlanRequest | None:
+        """Sample ``t``'s bookkeeping (the fit's observation), and the plan due at it, if one is and none is
+        pending: then the plan is pending until :meth:`commit` (meanwhile :meth:`input_at` holds the previous
+        input). Cheap; a caller in real time computes the request's :meth:`make_plan` in another thread."""
+        J = self.index(t)
+        prepared, self.prepared = self.prepared, None
+        if prepared is not None and not (J == 0 and np.allclose(prepared[0], x, rtol=1e-9, atol=1e-9)
+                                         and np.allclose(prepared[1], dhat, rtol=1e-9, atol=1e-9)):
+            self.next_plan = J  # not the sample it was prepared for: plan now, from the prepared plan shifted
+        x, dhat = np.array(x, dtype=float), np.array(dhat, dtype=float)
+        if self.fit is not None and J > 0 and J % self.st.learn_every == 0:
+            self.fit.update(polynomial_features(x, self.st.learn_degree), dhat)
+        if self.pending is not None or not (self.prev is None or J >= self.next_plan):
+            return None
+        st, prev = self.st, self.prev
+        Xg, Ug = _shifted(prev, (J - self.plan_index) // self.sub) if prev is not None else (None, None)
+        req = PlanRequest(J, float(t), x, dhat, planning_parameters(st, self.m, x, dhat, self.fit),
+                          None if self.u_prev is None else self.u_prev.copy(), Xg, Ug,
+                          copy.deepcopy(self.fit) if self.fit is not None and (self.rti is None or prev is None) else None)
+        self.pending = req
+        return req
+
+    def make_plan(self, req: PlanRequest) -> tuple[Solution, dict[str, Any]]:
+        """The plan of ``req`` (by IPOPT for the first or with ``solver="ipopt"``, else one real-time iteration),
+        with its record for :attr:`plans`. Reads only ``req``, the settings, band, reference and planners: safe
+        in another thread while the caller goes on with :meth:`request` (which then returns None) and
+        :meth:`input_at`."""
+        st, n, m = self.st, self.n, self.m
+        x, dhat, prev = req.x, req.dhat, req.Xg is not None
+        x_plan, t_plan = x, req.t
+        if st.compensate_delay and self.held and req.u_prev is not None:  # plan from the state the plan acts on
+            x_plan = predicted_state(self.model_p, x, req.u_prev, req.t, self.held, st.step, req.p_now)
+            t_plan = req.t + self.held * st.step
+        Xg, Ug = req.Xg, req.Ug
+        if self.rti is not None and prev:
+            assert Xg is not None and Ug is not None
+            sol = _rti_plan(self.rti, st, x_plan, t_plan, Xg, Ug, req.p_now)
+            retried = False
+        else:  # IPOPT: every plan with solver "ipopt", the first with "rti" (an MPC is initialised before it starts)
+            f = planning_model(st, self.f_known, n, m, x, dhat, req.fit)  # anchored at the measured state, as dhat
+            p = Problem(f, n, m, self.reference, x_plan.copy(), x_plan.copy(), self.lower, self.upper, t_plan,
+                        st.horizon, st.interval, st.substeps, t_plan, st.objective, self.bound)
+            if not prev:
+                _, Xg, Ug = initial_guesses(self.known, p, 1)[0]
+            assert Xg is not None and Ug is not None
+            sol = solve(p, Xg, Ug, "warm" if prev else "exact-tracking", max_iter=st.max_iter, tol=st.tol)
+            retried = not _usable(sol)
+        if retried:  # once more with the nodes on the reference (a warm start near an escape can give nan)
+            Xr = reference_states(self.reference, p.node_times(), n, m)
+            again = solve(p, Xr, Ug, "retry: nodes on the reference", max_iter=st.max_iter, tol=st.tol)
+            again.seconds += sol.seconds
+            sol = again
+        fallback = prev and not _usable(sol)
+        record = {"t": req.t, "t_plan": t_plan, "x_plan": x_plan.tolist(), "status": sol.status,
+                  "success": sol.success, "iterations": sol.iterations, "seconds": sol.seconds,
+                  "objective": sol.objective, "retried": retried, "fallback": fallback}
+        if fallback:  # keep the previous plan, moved on (what an MPC does when a solve fails)
+            assert Xg is not None and Ug is not None
+            sol = Solution(sol.status, False, np.nan, Xg, np.clip(Ug, self.lower, self.upper), sol.grid_t, sol.grid_e,
+                           sol.iterations, sol.seconds, "fallback: previous plan shifted")
+        return sol, record
+
+    def commit(self, req: PlanRequest, planned: tuple[Solution, dict[str, Any]]) -> None:
+        """Put the plan of ``req`` (:meth:`make_plan`'s result) in force, from ``req``'s sample on: the first
+        ``compute_delay`` after it stays the previous input, and a plan committed later than that acts from the
+        sample it is committed at, on its own time grid."""
+        sol, record = planned
+        self.plans.append(record)
+        if self.first_plan is None:
+            self.first_plan = sol
+        self.prev = sol
+        self.plan_index = req.J
+        self.next_plan = req.J + self.period
+        self.pending = None
+
+    def drop(self, req: PlanRequest) -> None:
+        """Give up the pending plan of ``req`` (it failed to compute): the plan in force stays, and the next plan
+        is due a replanning period after ``req``'s sample."""
+        self.pending = None
+        self.next_plan = req.J + self.period
+
+    def input_at(self, J: int) -> Array:
+        """The input of sample ``J`` (m,), clipped to the band: the previous input while a plan is pending or
+        within ``compute_delay`` of its sample, else the plan's interval input."""
+        assert self.prev is not None or self.u_prev is not None, "no plan yet: prepare() or step() first"
+        i, j = divmod(J - self.plan_index, self.sub)
+        if self.u_prev is not None and (self.pending is not None or (i == 0 and j < self.held)):
+            u = np.clip(self.u_prev, self.lower, self.upper)  # inside the band already, unless it just changed
+        else:
+            assert self.prev is not None
+            u = np.clip(self.prev.U[min(i, self.st.horizon - 1)], self.lower, self.upper)
+        self.u_prev = u
+        return u
+
+
+@dataclass
+class PlanRequest:
+    """What a plan is made from (:meth:`RecedingController.request`): sample ``J`` at ``t`` [s], the measured
+    ``x`` (n*m,) and ``dhat`` (m,), the planning model's parameters ``p_now``, the input applied meanwhile
+    ``u_prev`` (m,), the previous plan shifted ``Xg`` (N+1, n*m) / ``Ug`` (N, m) (None for the first), and a
+    copy of the fit for a plan by IPOPT (``model="learned"``)."""
+
+    J: int
+    t: float
+    x: Array
+    dhat: Array
+    p_now: Array
+    u_prev: Array | None
+    Xg: Array | None
+    Ug: Array | None
+    fit: RecursiveLeastSquares | None = None
+
+
 def run_receding(values: Mapping[str, Any], lower: Array, upper: Array, duration: float,
                  settings: RecedingSettings | None = None, t_start: float = 0.0, x_start: Array | None = None,
                  progress: Callable[[str], None] | None = None,
                  initial_fit: RecursiveLeastSquares | None = None) -> RecedingRun:
-    """Simulate the receding-horizon controller on the true plant of ``values``.
+    """Simulate the receding-horizon controller (:class:`RecedingController`) on the true plant of ``values``.
 
     Parameters
     ----------
@@ -361,109 +624,47 @@ def run_receding(values: Mapping[str, Any], lower: Array, upper: Array, duration
     st = settings or RecedingSettings()
     st.check()
     n, m = int(values["n"]), int(values["m"])
-    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
     plant = build_plant(values)
-    reference = build_reference(values)
     x = np.asarray(values["initial_state"] if x_start is None else x_start, dtype=float).copy()
-    known = plant if st.model == "true" else nominal_plant(values)
-    f_known = checked_dynamics(known, x)
+    ctrl = RecedingController({**values, "initial_state": x}, lower, upper, st, t_start, initial_fit,
+                              known=plant if st.model == "true" else None)
     observer: DisturbanceObserver | None = None
-    forgetting = 1.0 - st.learn_every * st.step / st.learn_memory
-    fit = (RecursiveLeastSquares(feature_count(n * m, st.learn_degree), m, forgetting)
-           if st.model == "learned" else None)
-    if initial_fit is not None:
-        if fit is None or initial_fit.theta.shape != fit.theta.shape:
-            raise ConfigError(f"initial_fit needs model 'learned' and Theta of shape {None if fit is None else fit.theta.shape}"
-                              f", got model {st.model!r} and {initial_fit.theta.shape}")
-        fit = copy.deepcopy(initial_fit)
-        fit.forgetting = forgetting
     if st.model in ("nominal", "learned"):
         observer = build_observer({**values, "observer_drive": "applied_input", "control_rate": 1.0 / st.step})
         observer.zhat = np.asarray(values["initial_disturbance_estimate"], dtype=float) - observer.K @ x[-m:]
     bound = float(values["divergence_bound"])
-    sub = int(round(st.interval / st.step))
-    held = int(round(st.compute_delay / st.step))  # plant steps the previous input stays applied after t_k
-    # the model with its held terms as a parameter: RTI's plans and the delay's prediction (built once)
-    model_p = (parametric_planning_model(st, f_known, n, m) if st.solver == "rti" or (st.compensate_delay and held)
-               else None)
-    rti = (RTIPlanner(model_p, n, m, reference, lower, upper, st.horizon, st.interval, st.substeps, st.rti_damping)
-           if st.solver == "rti" else None)
-    plans = int(duration / (st.replan * st.interval) + 1e-9)
+    samples = int(duration / (st.replan * st.interval) + 1e-9) * ctrl.period
     ts: list[float] = []
     xs: list[Array] = []
     us: list[Array] = []
     ds: list[Array] = []
     run = RecedingRun(t=np.zeros(0), x=np.zeros((0, n * m)), yd=np.zeros((0, m)), u=np.zeros((0, m)),
-                      dhat=np.zeros((0, m)))
+                      dhat=np.zeros((0, m)), plans=ctrl.plans)
     start = time.perf_counter()
     t = float(t_start)
-    prev: Solution | None = None
-    for k in range(plans):
-        if st.model == "held":  # diagnostic: the exact dF + d at (x(t_k), t_k), held over the horizon
+    dhat = observer.estimate(x) if observer is not None else np.zeros(m)
+    for J in range(samples):
+        if st.model == "held" and J % ctrl.period == 0:  # diagnostic: the exact dF + d at (x(t_k), t_k), held
             dhat = np.asarray(plant.true_lumped(x, t), dtype=float)
-        else:
-            dhat = observer.estimate(x) if observer is not None else np.zeros(m)
-        x_plan, t_plan = x, t
-        p_now = planning_parameters(st, m, x, dhat, fit)  # the held terms, anchored at the measured state
-        if st.compensate_delay and held and us:  # plan from the state the plan will act on
-            x_plan = predicted_state(model_p, x, us[-1], t, held, st.step, p_now)
-            t_plan = t + held * st.step
-        if prev is not None:
-            Xg, Ug = _shifted(prev, st.replan)
-        if rti is not None and prev is not None:
-            sol = _rti_plan(rti, st, x_plan, t_plan, Xg, Ug, p_now)
-            retried = False
-        else:  # IPOPT: every plan with solver "ipopt", the first with "rti" (an MPC is initialised before it starts)
-            f = planning_model(st, f_known, n, m, x, dhat, fit)  # anchored at the measured state, as dhat
-            p = Problem(f, n, m, reference, x_plan.copy(), x_plan.copy(), lower, upper, t_plan, st.horizon,
-                        st.interval, st.substeps, t_plan, st.objective, bound)
-            if prev is None:
-                _, Xg, Ug = initial_guesses(known, p, 1)[0]
-            sol = solve(p, Xg, Ug, "warm" if prev is not None else "exact-tracking", max_iter=st.max_iter, tol=st.tol)
-            retried = not _usable(sol)
-        if retried:  # once more with the nodes on the reference (a warm start near an escape can give nan)
-            Xr = reference_states(reference, p.node_times(), n, m)
-            again = solve(p, Xr, Ug, "retry: nodes on the reference", max_iter=st.max_iter, tol=st.tol)
-            again.seconds += sol.seconds
-            sol = again
-        fallback = prev is not None and not _usable(sol)
-        run.plans.append({"t": t, "t_plan": t_plan, "x_plan": x_plan.tolist(), "status": sol.status,
-                          "success": sol.success, "iterations": sol.iterations, "seconds": sol.seconds,
-                          "objective": sol.objective, "retried": retried, "fallback": fallback})
-        if run.first_plan is None:
-            run.first_plan = sol
-        if fallback:  # keep the previous plan, moved on (what an MPC does when a solve fails)
-            sol = Solution(sol.status, False, np.nan, Xg, np.clip(Ug, lower, upper), sol.grid_t, sol.grid_e,
-                           sol.iterations, sol.seconds, "fallback: previous plan shifted")
-        prev = sol
-        for i in range(st.replan):
-            u_plan = np.clip(sol.U[i], lower, upper)
-            for j in range(sub):
-                u = us[-1] if (i == 0 and j < held and us) else u_plan
-                ts.append(t)
-                xs.append(x)
-                us.append(u)
-                ds.append(dhat)
-                x_next = rk4_step(plant.dynamics, t, x, st.step, u)
-                if observer is not None and np.all(np.isfinite(x_next)):
-                    observer.update(x, x_next, u)
-                    dhat = observer.estimate(x_next)
-                    if fit is not None and len(ts) % st.learn_every == 0:
-                        fit.update(polynomial_features(x_next, st.learn_degree), dhat)
-                x = x_next
-                t = t_start + len(ts) * st.step
-                if not (np.all(np.isfinite(x)) and np.max(np.abs(x)) <= bound):
-                    run.diverged_at = t
-                    break
-            if run.diverged_at is not None:
-                break
-        if run.diverged_at is not None:
+        u = ctrl.step(t, x, dhat)
+        ts.append(t)
+        xs.append(x)
+        us.append(u)
+        ds.append(dhat)
+        x_next = rk4_step(plant.dynamics, t, x, st.step, u)
+        if observer is not None and np.all(np.isfinite(x_next)):
+            observer.update(x, x_next, u)
+            dhat = observer.estimate(x_next)
+        x = x_next
+        t = t_start + len(ts) * st.step
+        if not (np.all(np.isfinite(x)) and np.max(np.abs(x)) <= bound):
+            run.diverged_at = t
             break
-        if progress is not None and (k + 1) % 50 == 0:
+        if progress is not None and len(ts) % (50 * ctrl.period) == 0:
             secs = [q["seconds"] for q in run.plans[-50:]]
-            e = np.abs(np.asarray(reference(t, 0))[0] - x[:m])
-            say = f"t = {t:.2f} s: |e| {np.round(e, 5).tolist()}, last 50 solves mean {np.mean(secs):.3f} s"
-            progress(say)
+            e = np.abs(np.asarray(ctrl.reference(t, 0))[0] - x[:m])
+            progress(f"t = {t:.2f} s: |e| {np.round(e, 5).tolist()}, last 50 solves mean {np.mean(secs):.3f} s")
+    run.first_plan = ctrl.first_plan
     if run.diverged_at is None:
         ts.append(t)
         xs.append(x)
@@ -471,7 +672,7 @@ def run_receding(values: Mapping[str, Any], lower: Array, upper: Array, duration
         ds.append(observer.estimate(x) if observer is not None else ds[-1])
     run.t = np.asarray(ts, dtype=float)
     run.x = np.asarray(xs, dtype=float).reshape(-1, n * m)
-    run.yd = np.array([np.asarray(reference(tt, 0))[0] for tt in run.t], dtype=float).reshape(-1, m)
+    run.yd = np.array([np.asarray(ctrl.reference(tt, 0))[0] for tt in run.t], dtype=float).reshape(-1, m)
     run.u = np.asarray(us, dtype=float).reshape(-1, m)
     run.dhat = np.asarray(ds, dtype=float).reshape(-1, m)
     run.seconds = time.perf_counter() - start

@@ -33,8 +33,14 @@ PLANT = "plant_simulator"
 OBSERVER = "disturbance_observer"
 CONTROLLER = "adaptive_fuzzy_controller"
 REFERENCE = "reference_generator"
+#: the design card's four nodes (the default layout)
 NODES = (PLANT, OBSERVER, CONTROLLER, REFERENCE)
-ALL = NODES
+#: beyond the paper: the receding-horizon controller node, in place of the adaptive fuzzy controller
+#: (docs/BEYOND_THE_PAPER.md section 6.8; :mod:`dobc_ros.nodes.receding_controller`)
+RECEDING = "receding_controller"
+#: every node that declares schema parameters
+ROLES = (*NODES, RECEDING)
+ALL = ROLES
 
 INF = float("inf")
 
@@ -77,26 +83,26 @@ SCHEMA: dict[str, ParamSpec] = {s.name: s for s in [
     _spec("m", "integer", 2, "Number of outputs / inputs m.", ALL, True, low=1, high=64),
     _spec("control_rate", "double", 1000.0, "Control loop rate; every node samples at it.", ALL, True, low=0.0, high=100000.0, strict_low=True, unit="Hz"),
     _spec("time_mode", "string", "lockstep", "Node suite only. lockstep: the plant owns /clock and steps when the command for the current sample arrives (deterministic); realtime: the plant runs on a wall-clock timer at control_rate and the others follow it (realtime_trigger).", ALL, True, choices=("lockstep", "realtime")),
-    _spec("realtime_trigger", "string", "sample", "Node suite, real time only. sample: the observer, reference generator and controller compute as soon as the inputs of a new state sample are in (the plant's timer is the loop's only clock; their own timers are watchdogs); timer: every node computes on its own wall-clock timer with the newest inputs (adds up to one period of input age per hop).", (OBSERVER, CONTROLLER, REFERENCE), True, choices=("sample", "timer")),
-    _spec("stale_after_periods", "integer", 5, "Node suite, real time: an input older than this many control periods is stale and the node goes to its safe behaviour.", (PLANT, OBSERVER, CONTROLLER), low=1, high=100000),
+    _spec("realtime_trigger", "string", "sample", "Node suite, real time only. sample: the observer, reference generator and controller compute as soon as the inputs of a new state sample are in (the plant's timer is the loop's only clock; their own timers are watchdogs); timer: every node computes on its own wall-clock timer with the newest inputs (adds up to one period of input age per hop).", (OBSERVER, CONTROLLER, REFERENCE, RECEDING), True, choices=("sample", "timer")),
+    _spec("stale_after_periods", "integer", 5, "Node suite, real time: an input older than this many control periods is stale and the node goes to its safe behaviour.", (PLANT, OBSERVER, CONTROLLER, RECEDING), low=1, high=100000),
     _spec("monitor_rate", "double", 0.0, "Node suite, real time only: the controller publishes the monitor topics tracking_error and fuzzy_weights at this rate, on the samples whose index k (stamp = t0 + k T) is a multiple of control_rate / monitor_rate, so every recorder gets the same samples; 0: every sample, so bags stay complete (the default). Must divide control_rate; lockstep refuses it (its bags feed msg-tools bag export, which needs every sample). command, virtual_control and (with observer_fuzzy_drive) fuzzy_term are always published every sample (the loop needs them), applied_input too (the observer's applied_input drive reads it).", (CONTROLLER,), low=0.0, unit="Hz"),
     _spec("managed", "bool", False, "Node suite: true starts the node as a ROS 2 managed (lifecycle) node, unconfigured: configure declares and validates its parameters and builds it, activate starts computing, deactivate stops (the controller publishes one zero command); false: it runs from the start, with no lifecycle interface.", (OBSERVER, CONTROLLER), True),
     # plant simulator
-    _spec("initial_state", "double_array", [0.0, 0.1, -0.1, 0.1], "x(0) = [x_1; ...; x_n], length n*m.", (PLANT,), True, unit="state units"),
-    _spec("saturation_lower", "double_array", [-2.0, -1.5], "Lower ends of the actuator band, eq. (40) (= -u_i,min), length m. Unknown to the controller, which applies it itself only with robot_interface joint_states (no simulator between it and the robot).", (PLANT, CONTROLLER), unit="input units"),
-    _spec("saturation_upper", "double_array", [1.8, 1.2], "Upper ends of the actuator band, eq. (40) (= u_i,max), length m.", (PLANT, CONTROLLER), unit="input units"),
+    _spec("initial_state", "double_array", [0.0, 0.1, -0.1, 0.1], "x(0) = [x_1; ...; x_n], length n*m.", (PLANT, RECEDING), True, unit="state units"),
+    _spec("saturation_lower", "double_array", [-2.0, -1.5], "Lower ends of the actuator band, eq. (40) (= -u_i,min), length m. Unknown to the controller, which applies it itself only with robot_interface joint_states (no simulator between it and the robot); known to the receding_controller (beyond the paper: its plans respect it).", (PLANT, CONTROLLER, RECEDING), unit="input units"),
+    _spec("saturation_upper", "double_array", [1.8, 1.2], "Upper ends of the actuator band, eq. (40) (= u_i,max), length m.", (PLANT, CONTROLLER, RECEDING), unit="input units"),
     _spec("integration_step", "double", 0.001, "RK4 step H; the control period must be a whole number of steps.", (PLANT,), True, low=0.0, high=1.0, strict_low=True, unit="s"),
     _spec("uncertainty_gain", "double", 1.0, "Scales the model uncertainty dF(x) in the true plant.", (PLANT,), low=0.0, high=100.0),
     _spec("disturbance_gain", "double", 1.0, "Scales the external disturbance d(x, t) in the true plant.", (PLANT,), low=0.0, high=100.0),
     _spec("disturbance_frequency_scale", "double", 1.0, "Time scale s of the external disturbance: the true plant sees d(x, s t), so every sinusoid of t in d has its frequency multiplied by s.", (PLANT,), True, low=0.0, strict_low=True, high=100.0),
     _spec("model_error", "double", 0.0, "Plant-specific relative parameter error of the true plant against the controller's model, for plants that use it (two_link_arm, two_link_arm_vertical: the true payload mass and inertia are (1 + model_error) x nominal); other plants refuse a non-zero value. See docs/PLANTS.md.", (PLANT,), True, low=-0.9, high=10.0),
-    _spec("gain_determinant", "double", 1.0, "Plant-specific det G(x) level, part of the known model, so the observer and controller read it too; for plants that use it (near_singular_2dof: G = R(phi) diag(1, gain_determinant) R(phi)^T); other plants refuse a value other than 1. See docs/PLANTS.md.", (PLANT, OBSERVER, CONTROLLER), True, low=0.0, high=100.0),
+    _spec("gain_determinant", "double", 1.0, "Plant-specific det G(x) level, part of the known model, so the observer and controller read it too; for plants that use it (near_singular_2dof: G = R(phi) diag(1, gain_determinant) R(phi)^T); other plants refuse a value other than 1. See docs/PLANTS.md.", (PLANT, OBSERVER, CONTROLLER, RECEDING), True, low=0.0, high=100.0),
     _spec("start_after_subscribers", "integer", 3, "Node suite: x_0 is published once this many subscribers match the state topic (the 3 nodes, +1 per recorder), and every other loop topic has the recorders too (then, in real time, after 1 s of settling).", (PLANT,), True, low=0, high=100),
     _spec("stop_time", "double", 0.0, "Node suite: the plant finishes (exit 0) after this much simulated time; 0 runs until stopped.", (PLANT,), True, low=0.0, unit="s"),
-    _spec("divergence_bound", "double", 1000.0, "The run stops as diverged when any |x_i| exceeds this.", (PLANT,), low=0.0, strict_low=True, unit="state units"),
+    _spec("divergence_bound", "double", 1000.0, "The run stops as diverged when any |x_i| exceeds this.", (PLANT, RECEDING), low=0.0, strict_low=True, unit="state units"),
     # observer
     _spec("observer_gain", "double_array", [200.0], "Observer gain K: length 1 (K = k I), m (diagonal) or m*m (row-major, symmetric). Theorem 1: K - I > 0.", (OBSERVER,)),
-    _spec("initial_disturbance_estimate", "double_array", [0.0, 0.1], "Dhat(0), length m; zhat(0) = Dhat(0) - K x_n(0).", (OBSERVER,), True),
+    _spec("initial_disturbance_estimate", "double_array", [0.0, 0.1], "Dhat(0), length m; zhat(0) = Dhat(0) - K x_n(0).", (OBSERVER, RECEDING), True),
     _spec("observer_drive", "string", "virtual_control", "virtual_control: eq. (46), driven by u_r (Section 5); plant_input: eq. (16), driven by G(x) v (Section 3); applied_input (beyond the paper, observer anti-windup): eq. (16) driven by G(x) u with the input the plant applied, u = sat(v) (the plant's applied_input topic). docs/BEYOND_THE_PAPER.md.", (OBSERVER,), True, choices=DRIVES),
     _spec("observer_fuzzy_drive", "bool", False, "Beyond the paper (no double counting): add the controller's W^T phi to the observer's drive, so Dhat estimates D - W^T phi and the steady error e = W^T phi / (k0 gamma) of eqs. (46)-(48) vanishes. Node suite: the controller publishes W^T phi of each sample on the fuzzy_term topic and the observer joins it like its drive; both nodes must get the same value (a parameters file that gives them different ones, or gives it to one only, is refused). docs/BEYOND_THE_PAPER.md.", (OBSERVER, CONTROLLER), True),
     # controller
@@ -113,25 +119,37 @@ SCHEMA: dict[str, ParamSpec] = {s.name: s for s in [
     _spec("use_observer", "bool", True, "Ablation: false forces Dhat = 0 in the control law.", (CONTROLLER,)),
     _spec("use_fuzzy", "bool", True, "Ablation: false forces W = 0 and stops adaptation.", (CONTROLLER,), True),
     _spec("weight_bound", "double", 0.0, "Beyond the paper (weight projection): W is kept in the ball (Frobenius norm of W) <= weight_bound (projected after each sampled update; projected rate in continuous mode), so it cannot drift under saturation; 0: off, eq. (51) as printed. docs/BEYOND_THE_PAPER.md.", (CONTROLLER,), True, low=0.0),
+    # receding-horizon controller (beyond the paper, docs/BEYOND_THE_PAPER.md section 6.8)
+    _spec("receding_interval", "double", 0.05, "Receding controller: hold interval h of the planned input (the plan is piecewise constant on it); a whole number of control periods.", (RECEDING,), True, low=0.0, strict_low=True, high=10.0, unit="s"),
+    _spec("receding_horizon", "integer", 20, "Receding controller: intervals N per plan (horizon H = N h).", (RECEDING,), True, low=1, high=1000),
+    _spec("receding_replan", "integer", 1, "Receding controller: intervals applied before the next plan (replanning period = receding_replan h).", (RECEDING,), True, low=1, high=1000),
+    _spec("receding_substeps", "integer", 4, "Receding controller: RK4 substeps per interval in the planner's model.", (RECEDING,), True, low=1, high=100),
+    _spec("receding_model", "string", "nominal", "Receding controller: the planning model. nominal: the known F + G u with the observer's Dhat held over the horizon; learned: plus a quadratic-monomial model of the lumped disturbance fitted on line by recursive least squares to (x, Dhat).", (RECEDING,), True, choices=("nominal", "learned")),
+    _spec("receding_compute_delay", "double", 0.01, "Receding controller: a plan made from the state at t_k acts from t_k + this (the previous input applied meanwhile), in lockstep as in real time; in real time a plan must be computed within it (its time is on /diagnostics). A whole number of control periods, < receding_interval.", (RECEDING,), True, low=0.0, unit="s"),
+    _spec("receding_compensate_delay", "bool", True, "Receding controller: with a compute delay, plan from the state predicted for t_k + delay (the planning model integrated over the delay with the input applied meanwhile).", (RECEDING,), True),
+    _spec("receding_damping", "double", 1e-9, "Receding controller: rho of the Levenberg-Marquardt term rho ||dU||^2 added to the Gauss-Newton Hessian of the real-time iteration (1e-9: only keeps it positive definite at a singular G; docs/BEYOND_THE_PAPER.md section 6.6 reports 1e-6).", (RECEDING,), low=0.0, high=1.0),
+    _spec("receding_iterations", "integer", 1, "Receding controller: Gauss-Newton steps per plan of the real-time iteration (the first plan is IPOPT's, to convergence).", (RECEDING,), low=1, high=20),
+    _spec("receding_learn_memory", "double", 10.0, "Receding controller, model learned: memory of the least-squares fit (forgetting 1 - receding_learn_every T / memory).", (RECEDING,), True, low=0.0, strict_low=True, unit="s"),
+    _spec("receding_learn_every", "integer", 10, "Receding controller, model learned: control periods between two observations of the fit.", (RECEDING,), True, low=1, high=100000),
     # reference
-    _spec("reference_type", "string", "sines", "sines: offsets + sum of sinusoids; smooth_step: C^n polynomial steps.", (REFERENCE,), True, choices=("sines", "smooth_step")),
-    _spec("reference_amplitudes", "double_array", [0.8, -0.5, 0.5, 0.5], "Sines: amplitudes, m*q row-major (output j, term q). Default is Section 6's y_d.", (REFERENCE,)),
-    _spec("reference_frequencies", "double_array", [1.0, 0.5, 1.0, 0.5], "Sines: angular frequencies, m*q.", (REFERENCE,), unit="rad/s"),
-    _spec("reference_phases", "double_array", [0.0, 0.0, 0.0, 0.0], "Sines: phases, m*q.", (REFERENCE,), unit="rad"),
-    _spec("reference_offsets", "double_array", [0.0, 0.0], "Sines: constant offsets, length m.", (REFERENCE,)),
-    _spec("step_start", "double_array", [0.0, 0.0], "Smooth step: levels before, length m.", (REFERENCE,)),
-    _spec("step_end", "double_array", [0.5, -0.5], "Smooth step: levels after, length m.", (REFERENCE,)),
-    _spec("step_time", "double", 1.0, "Smooth step: start time.", (REFERENCE,), low=0.0, unit="s"),
-    _spec("step_rise", "double", 2.0, "Smooth step: rise time.", (REFERENCE,), low=0.0, strict_low=True, unit="s"),
+    _spec("reference_type", "string", "sines", "sines: offsets + sum of sinusoids; smooth_step: C^n polynomial steps.", (REFERENCE, RECEDING), True, choices=("sines", "smooth_step")),
+    _spec("reference_amplitudes", "double_array", [0.8, -0.5, 0.5, 0.5], "Sines: amplitudes, m*q row-major (output j, term q). Default is Section 6's y_d.", (REFERENCE, RECEDING)),
+    _spec("reference_frequencies", "double_array", [1.0, 0.5, 1.0, 0.5], "Sines: angular frequencies, m*q.", (REFERENCE, RECEDING), unit="rad/s"),
+    _spec("reference_phases", "double_array", [0.0, 0.0, 0.0, 0.0], "Sines: phases, m*q.", (REFERENCE, RECEDING), unit="rad"),
+    _spec("reference_offsets", "double_array", [0.0, 0.0], "Sines: constant offsets, length m.", (REFERENCE, RECEDING)),
+    _spec("step_start", "double_array", [0.0, 0.0], "Smooth step: levels before, length m.", (REFERENCE, RECEDING)),
+    _spec("step_end", "double_array", [0.5, -0.5], "Smooth step: levels after, length m.", (REFERENCE, RECEDING)),
+    _spec("step_time", "double", 1.0, "Smooth step: start time.", (REFERENCE, RECEDING), low=0.0, unit="s"),
+    _spec("step_rise", "double", 2.0, "Smooth step: rise time.", (REFERENCE, RECEDING), low=0.0, strict_low=True, unit="s"),
     # robots (dobc_ros.core.robots, docs/ROBOTS.md)
     _spec("true_plant", "string", "", "The plant the simulator steps; empty: plant itself. Any plant name, or mujoco (MuJoCo stepping mjcf_file), while plant stays the controller's model (e.g. urdf).", (PLANT,), True),
-    _spec("urdf_file", "string", "", "plant urdf: path of the URDF of the nominal model (or give robot_description).", (PLANT, OBSERVER, CONTROLLER), True),
-    _spec("robot_description", "string", "", "plant urdf: the URDF XML itself (as robot_state_publisher takes it), instead of urdf_file.", (PLANT, OBSERVER, CONTROLLER), True),
+    _spec("urdf_file", "string", "", "plant urdf: path of the URDF of the nominal model (or give robot_description).", (PLANT, OBSERVER, CONTROLLER, RECEDING), True),
+    _spec("robot_description", "string", "", "plant urdf: the URDF XML itself (as robot_state_publisher takes it), instead of urdf_file.", (PLANT, OBSERVER, CONTROLLER, RECEDING), True),
     _spec("joints", "string_array", [], "Robot plants (urdf, mujoco) and robot_interface joint_states: the controlled joints in order, m of them; x = [q; q'] in this order. Empty: every movable joint of the URDF (depth-first order), the actuated joints of the MJCF (actuator order); robot_interface joint_states needs them written out. An empty list in a parameters file (which rcl cannot type) is the default.", ALL, True),
     _spec("robot_interface", "string", "dobc", "Node suite. dobc: the suite's own topics (state, command, ... in the namespace). joint_states: a robot's, ros2_control conventions: the state is sensor_msgs/JointState on joint_states_topic (joints matched by name, position -> x1, velocity -> x2), the controller sends the saturated torque as std_msgs/Float64MultiArray on command_topic, and the plant simulator plays the robot (docs/ROBOTS.md).", ALL, True, choices=("dobc", "joint_states")),
     _spec("joint_states_topic", "string", "/joint_states", "robot_interface joint_states: the robot's JointState topic (joint_state_broadcaster's).", ALL, True),
-    _spec("command_topic", "string", "/effort_controller/commands", "robot_interface joint_states: the robot's effort command topic (Float64MultiArray, one torque per joint in joints order; forward_command_controller's).", (PLANT, CONTROLLER), True),
-    _spec("gravity", "double_array", [0.0, 0.0, -9.81], "plant urdf: gravity in the URDF's root frame, 3 entries.", (PLANT, OBSERVER, CONTROLLER), True, unit="m/s^2"),
+    _spec("command_topic", "string", "/effort_controller/commands", "robot_interface joint_states: the robot's effort command topic (Float64MultiArray, one torque per joint in joints order; forward_command_controller's).", (PLANT, CONTROLLER, RECEDING), True),
+    _spec("gravity", "double_array", [0.0, 0.0, -9.81], "plant urdf: gravity in the URDF's root frame, 3 entries.", (PLANT, OBSERVER, CONTROLLER, RECEDING), True, unit="m/s^2"),
     _spec("mjcf_file", "string", "", "true_plant mujoco: path of the MJCF; one <motor> per joint of joints, in that order, and no other actuator.", (PLANT,), True),
     _spec("use_mjcf_timestep", "bool", False, "true_plant mujoco: true steps MuJoCo with the MJCF's <option timestep>; false overrides it with integration_step.", (PLANT,), True),
     _spec("wrench_body", "string", "", "true_plant mujoco: body the external wrench acts on (MuJoCo xfrc_applied, at its centre of mass); empty: none.", (PLANT,), True),
@@ -169,14 +187,15 @@ def _rcl_own(name: str) -> bool:
 
 
 def load_params_file(path: str | Path | Sequence[str | Path], namespace: str = DEFAULT_NAMESPACE) -> dict[str, Any]:
-    """The parameter set the four nodes receive from a ROS 2 parameters file, as one mapping.
+    """The parameter set the nodes (:data:`ROLES`: the four, and the receding controller) receive from a ROS 2
+    parameters file, as one mapping.
 
     The file is read with rcl's rules (:mod:`dobc_ros.core.params_file`: its
     typing, so ``delta: 5e-4`` is a double, and its node-name matching). Each
     node's parameters are resolved for its fully qualified name
     ``<namespace>/<node>`` (``/dobc/plant_simulator`` ...), as rclpy resolves
     them when the node starts with ``--params-file``, and only the parameters
-    that node declares (:data:`SCHEMA`) are kept. The four results are then
+    that node declares (:data:`SCHEMA`) are kept. The results are then
     combined into one mapping:
 
     * a parameter declared by several nodes (``n``, ``plant``,
@@ -186,7 +205,7 @@ def load_params_file(path: str | Path | Sequence[str | Path], namespace: str = D
       a node not given one counting with its default;
     * a name that is not a parameter of the package is refused, and so is a
       parameter given only to nodes that do not declare it (``gamma`` in the
-      plant's section) or a section that applies to none of the four nodes
+      plant's section) or a section that applies to none of the nodes
       (``adaptive_fuzzy_controller:`` is the root namespace's node, not
       ``/dobc/adaptive_fuzzy_controller``: write ``/**/adaptive_fuzzy_controller``);
     * rclpy's own parameters (``use_sim_time``, ``qos_overrides.*`` ...) are skipped.
@@ -212,7 +231,7 @@ def load_params_file(path: str | Path | Sequence[str | Path], namespace: str = D
     sections = params_file.read(path)
     where = path if isinstance(path, (str, Path)) else ", ".join(map(str, path))
     ns = namespace.rstrip("/")
-    fqn = {node: f"{ns}/{node}" for node in NODES}
+    fqn = {node: f"{ns}/{node}" for node in ROLES}
     unused = [s.key for s in sections.values() if not any(params_file.matches(s.key, f) for f in fqn.values())]
     if unused:
         raise ConfigError(f"config {where}: section {unused[0]!r} applies to none of {', '.join(fqn.values())} "
@@ -258,7 +277,7 @@ def dump_params(values: Mapping[str, Any]) -> str:
     shared = {k: v for k, v in values.items() if SCHEMA[k].nodes == ALL}
     if shared:
         doc["/**"] = {"ros__parameters": shared}
-    for node in NODES:
+    for node in ROLES:
         own = {k: v for k, v in values.items() if node in SCHEMA[k].nodes and SCHEMA[k].nodes != ALL}
         if own:
             doc[f"/**/{node}"] = {"ros__parameters": own}
@@ -362,6 +381,33 @@ _REFERENCE_INPUTS = ("reference_type", "reference_amplitudes", "reference_freque
                      "step_start", "step_end", "m")
 
 
+def _whole_periods(seconds: float, period_s: float) -> float | None:
+    """``seconds / period_s`` if it is a whole number (to 1e-9), else None."""
+    ratio = seconds / period_s
+    return float(round(ratio)) if abs(ratio - round(ratio)) <= 1e-9 * max(1.0, ratio) else None
+
+
+def receding_problem(values: Mapping[str, Any]) -> None:
+    """The receding controller's conditions (:class:`dobc_ros.analysis.receding.RecedingSettings`, whose step is
+    the control period): the interval a whole number >= 1 of control periods, the compute delay a whole number of
+    them below the interval, ``receding_replan <= receding_horizon``, and the fit's memory longer than its
+    sampling. Raises ConfigError with the reason."""
+    T = 1.0 / float(values["control_rate"])
+    h, d = float(values["receding_interval"]), float(values["receding_compute_delay"])
+    per = _whole_periods(h, T)
+    if per is None or per < 1:
+        raise ConfigError(f"receding_interval {h:g} s must be a whole number (>= 1) of control periods ({T:g} s)")
+    if _whole_periods(d, T) is None or not d < h:
+        raise ConfigError(f"receding_compute_delay {d:g} s must be a whole number of control periods ({T:g} s) "
+                          f"below receding_interval {h:g} s")
+    if int(values["receding_replan"]) > int(values["receding_horizon"]):
+        raise ConfigError(f"receding_replan {values['receding_replan']} must be <= receding_horizon "
+                          f"{values['receding_horizon']} (a plan cannot be applied beyond its horizon)")
+    if not float(values["receding_learn_memory"]) > int(values["receding_learn_every"]) * T:
+        raise ConfigError(f"receding_learn_memory must exceed receding_learn_every control periods "
+                          f"({int(values['receding_learn_every']) * T:g} s)")
+
+
 def monitor_every(values: Mapping[str, Any]) -> int:
     """Every how many samples the monitor topics are published: ``control_rate / monitor_rate`` (1 for 0).
 
@@ -458,6 +504,10 @@ def cross_check(values: Mapping[str, Any], names: Iterable[str], changed: Iterab
     if "step_start" in names and values["reference_type"] == "smooth_step" and due(*_REFERENCE_INPUTS):
         _require_len(values, "step_start", m, "m")
         _require_len(values, "step_end", m, "m")
+    if "receding_interval" in names and due("receding_interval", "receding_compute_delay", "receding_replan",
+                                            "receding_horizon", "receding_learn_memory", "receding_learn_every",
+                                            "control_rate"):
+        receding_problem(values)
     from .robots import robot_cross_check  # the robot parameters' conditions (late import: robots imports the plants)
 
     return warnings + robot_cross_check(values, names)

@@ -38,7 +38,7 @@ from dobc_ros.core.config import CONTROLLER, monitor_every, n_rules
 from dobc_ros.core.errors import SingularGainError
 from dobc_ros.core.labels import fuzzy_term_labels, reference_labels, tracking_error_labels, vector_labels, weight_labels
 from dobc_ros.exit_codes import ExitCode
-from dobc_ros.nodes.common import DobcNode, run_nodes
+from dobc_ros.nodes.common import DobcNode, answer_outcome, run_nodes
 from dobc_ros.robot_interface import StaleStop, saturate_command, to_command
 from dobc_ros.ros.lifecycle import ManagedNode
 from dobc_ros.ros.topics import LOOP_QOS, TOPIC_APPLIED, TOPIC_COMMAND, TOPIC_DISTURBANCE, TOPIC_ERROR, TOPIC_FUZZY_TERM, TOPIC_REFERENCE, TOPIC_STATE, TOPIC_VIRTUAL, TOPIC_WEIGHTS
@@ -116,24 +116,9 @@ class AdaptiveFuzzyControllerNode(DobcNode, ManagedNode):
         self.act(self.sync.tick(self.now()))
 
     def act(self, out: Joined | Outcome | None) -> None:
-        if out is Outcome.ANSWER_AGAIN:
-            for topic, msg in self.last_msgs:
-                self.pubs[topic].publish(msg)  # a re-sent state: repeat our answer
-        elif out is Outcome.RESEND_PREVIOUS:
-            # a re-sent state we still wait on (for D̂_k or y_d(t_k)): the observer may wait on our drive of k-1 (lost)
-            for topic, msg in self.last_msgs:
-                if topic in LAGGED_OUTPUTS:  # not the monitors, nor the mirrored state (a recorder has them)
-                    self.pubs[topic].publish(msg)
-        elif out is Outcome.TRIGGER_STALE:
-            periods = self.values["stale_after_periods"]
-            if self.robot_pub is None:
-                self.status(DiagnosticStatus.ERROR, f"no state for more than {periods} periods: not commanding")
-            else:
-                if self.stale_stop.stale():  # once; then silence until a fresh state is computed
-                    self.robot_pub.publish(to_command(Float64MultiArray(), np.zeros(self.m)))
-                self.status(DiagnosticStatus.ERROR, f"no state for more than {periods} periods: zero torque sent once, "
-                                                    "not commanding")
-        elif isinstance(out, Joined):
+        if answer_outcome(self, out, LAGGED_OUTPUTS):
+            return
+        if isinstance(out, Joined):
             if not self.params.lockstep:
                 problems = [PROBLEMS[t] for t in (TOPIC_DISTURBANCE, TOPIC_REFERENCE) if t in out.stale]
                 self.status(DiagnosticStatus.WARN if problems else DiagnosticStatus.OK, "; ".join(problems) or "ok")

@@ -7,23 +7,25 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.task import Future
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
 
 from dobc_ros.core.labels import state_labels
 from dobc_ros.messages import MessageError
-from dobc_ros.robot_interface import from_joint_state
+from dobc_ros.robot_interface import from_joint_state, to_command
 from dobc_ros.ros.diagnostics import Diagnostics
 from dobc_ros.ros.executor import make_executor, plain_callback, run_nodes, spin_until
 from dobc_ros.ros.lifecycle import ManagedNode
 from dobc_ros.ros.parameters import NodeParameters
 from dobc_ros.ros.topics import DIAGNOSTICS_QOS, LOCKSTEP_WRITER_QOS, LOOP_QOS, TOPIC_STATE
 from dobc_ros.ros.wire import JointStateCodec, decode_any
-from dobc_ros.sync import Input, LockstepJoin, LoopTiming, Now, RealtimeJoin, Sample
+from dobc_ros.sync import Input, LockstepJoin, LoopTiming, Now, Outcome, RealtimeJoin, Sample
 
 __all__ = ["DIAGNOSTICS_QOS", "LOOP_QOS", "DobcNode", "make_executor", "run_nodes", "spin_until"]
 #: what lockstep strategies get for the time (they use only the stamps)
@@ -156,3 +158,31 @@ class DobcNode(Node):
     def status(self, level: Any, message: str) -> None:
         """Set the diagnostic level and message."""
         self.diag.set_status(level, message)
+
+
+def answer_outcome(node: Any, out: object, lagged: Sequence[str]) -> bool:
+    """A controller node's answer to its strategy's :class:`~dobc_ros.sync.Outcome` (both controllers): a re-sent
+    state answered again (``node.last_msgs`` re-published), a re-sent state still waiting (the ``lagged`` outputs
+    of the previous sample re-published: a peer joining them with a lag may have lost them), a stale state (not
+    commanding; on a robot, zero torque once through ``node.robot_pub`` and ``node.stale_stop``). False when
+    ``out`` is not an outcome (a join, or nothing)."""
+    if out is Outcome.ANSWER_AGAIN:
+        for topic, msg in node.last_msgs:
+            node.pubs[topic].publish(msg)  # a re-sent state: repeat our answer
+    elif out is Outcome.RESEND_PREVIOUS:
+        # a re-sent state we still wait on (for D̂_k or y_d(t_k)): the observer may wait on our drive of k-1 (lost)
+        for topic, msg in node.last_msgs:
+            if topic in lagged:  # not the monitors, nor the mirrored state (a recorder has them)
+                node.pubs[topic].publish(msg)
+    elif out is Outcome.TRIGGER_STALE:
+        periods = node.values["stale_after_periods"]
+        if node.robot_pub is None:
+            node.status(DiagnosticStatus.ERROR, f"no state for more than {periods} periods: not commanding")
+        else:
+            if node.stale_stop.stale():  # once; then silence until a fresh state is computed
+                node.robot_pub.publish(to_command(Float64MultiArray(), np.zeros(node.m)))
+            node.status(DiagnosticStatus.ERROR, f"no state for more than {periods} periods: zero torque sent once, "
+                                                "not commanding")
+    else:
+        return False
+    return True

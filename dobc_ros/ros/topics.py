@@ -55,11 +55,16 @@ def peers_matched(node: Any, state_publisher: Any, need: int) -> bool:
 
 
 #: the loop's nodes besides the plant: their own subscriptions to loop topics are not recorders
-LOOP_NODES = ("disturbance_observer", "adaptive_fuzzy_controller", "reference_generator")
+LOOP_NODES = ("disturbance_observer", "adaptive_fuzzy_controller", "reference_generator", "receding_controller")
+#: the node of the receding-horizon layout that publishes ``command`` (:mod:`dobc_ros.nodes.receding_controller`)
+RECEDING_NODE = "receding_controller"
+#: the loop topics of that layout: it publishes no virtual_control, tracking_error or fuzzy_weights
+RECEDING_LOOP_TOPICS = (TOPIC_REFERENCE, TOPIC_STATE, TOPIC_DISTURBANCE, TOPIC_COMMAND, TOPIC_APPLIED)
 
 
 def recorders_matched(node: Any, count: int) -> bool:
-    """Every topic of :data:`LOOP_TOPICS` in ``node``'s namespace has ``count`` subscribers besides the :data:`LOOP_NODES`.
+    """Every topic of :data:`LOOP_TOPICS` in ``node``'s namespace has ``count`` subscribers besides the :data:`LOOP_NODES`
+    (of :data:`RECEDING_LOOP_TOPICS` when the command comes from the :data:`RECEDING_NODE`).
 
     Not :data:`TOPIC_FUZZY_TERM`: it exists only with ``observer_fuzzy_drive``, and a recorder of the loop topics (a
     bag for ``bag export``, which does not read it, or a recorder of a fixed topic list) would hold the start for
@@ -71,5 +76,6 @@ def recorders_matched(node: Any, count: int) -> bool:
     if count <= 0:
         return True
     ns = node.get_namespace().rstrip("/")
+    receding = any(info.node_name == RECEDING_NODE for info in node.get_publishers_info_by_topic(f"{ns}/{TOPIC_COMMAND}"))
     return all(sum(1 for info in node.get_subscriptions_info_by_topic(f"{ns}/{t}") if info.node_name not in LOOP_NODES) >= count
-               for t in LOOP_TOPICS)
+               for t in (RECEDING_LOOP_TOPICS if receding else LOOP_TOPICS))
