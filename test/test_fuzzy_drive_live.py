@@ -68,13 +68,19 @@ def test_the_start_gate_does_not_wait_for_a_recorder_of_the_fuzzy_term():
     from any other loop topic still does."""
     from dobc_ros.ros.topics import LOOP_TOPICS, TOPIC_FUZZY_TERM, recorders_matched
 
-    def graph(recorded: set[str]) -> SimpleNamespace:
+    def graph(recorded: set[str], commander: str = "adaptive_fuzzy_controller") -> SimpleNamespace:
         return SimpleNamespace(get_namespace=lambda: "/dobc", get_subscriptions_info_by_topic=lambda topic: (
-            [SimpleNamespace(node_name="recorder")] if topic.rsplit("/", 1)[-1] in recorded else []))
+            [SimpleNamespace(node_name="recorder")] if topic.rsplit("/", 1)[-1] in recorded else []),
+            get_publishers_info_by_topic=lambda topic: [SimpleNamespace(node_name=commander)])
 
     assert TOPIC_FUZZY_TERM not in LOOP_TOPICS
     assert recorders_matched(graph(set(LOOP_TOPICS)), 1)
     assert not recorders_matched(graph(set(LOOP_TOPICS) - {"virtual_control"} | {TOPIC_FUZZY_TERM}), 1)
+    # the receding controller's layout has no virtual_control, tracking_error or fuzzy_weights: not asked for
+    receding = {"reference", "state", "disturbance_estimate", "command", "applied_input"}
+    assert recorders_matched(graph(receding, "receding_controller"), 1)
+    assert not recorders_matched(graph(receding), 1)  # the paper's controller's layout asks for all
+    assert not recorders_matched(graph(receding - {"applied_input"}, "receding_controller"), 1)
 
 
 @pytest.mark.parametrize("layout", ["processes", "composed"])
