@@ -105,10 +105,14 @@ class PlanProcess:
         self.busy = False
 
     def submit(self, req: Any) -> None:
-        """Make the plan of ``req`` (one at a time)."""
+        """Make the plan of ``req`` (one at a time); :class:`PlanWorkerError` if a plan is being made or the
+        process is gone."""
         if self.busy:
             raise PlanWorkerError("a plan is being made already")
-        self._conn.send(("plan", req))
+        try:
+            self._conn.send(("plan", req))
+        except (OSError, ValueError) as exc:
+            raise PlanWorkerError(f"the plan process is gone (exit {self.process.exitcode}): {exc!r}") from None
         self.busy = True
 
     def result(self) -> tuple[Any, float] | None:

@@ -22,10 +22,10 @@ equal to the offline loop). Real time (``realtime_trigger: sample``): on their a
 after the state computes with the newest Dhat; a plan is made by a child process (:class:`dobc_ros.plan_worker.
 PlanProcess`: a thread would share the interpreter lock with the loop), so the samples during it are answered at
 once with the input the delay prescribes (the previous one), and it acts from the first sample after it is done
-(from its sample + ``receding_compute_delay`` when done within the delay, as in lockstep). Safe behaviour as adaptive_fuzzy_controller's: no new
-state for ``stale_after_periods``: not commanding; a stale Dhat is held (the newest; before the first,
-``initial_disturbance_estimate``), reported. With
-``robot_interface: joint_states`` (docs/ROBOTS.md) it sends u as a Float64MultiArray on ``command_topic`` once per
+(from its sample + ``receding_compute_delay`` when done within the delay, as in lockstep); a plan that fails or a
+plan process that is gone leaves the plan in force, said as ERROR. Safe behaviour as adaptive_fuzzy_controller's:
+no new state for ``stale_after_periods``: not commanding; a stale Dhat is held (the newest; before the first,
+``initial_disturbance_estimate``), reported. With ``robot_interface: joint_states`` (docs/ROBOTS.md) it sends u as a Float64MultiArray on ``command_topic`` once per
 state sample and mirrors ``applied_input`` and ``state`` (the observer's drive), and sends zero torque once when
 the state goes stale.
 
@@ -217,8 +217,12 @@ class RecedingControllerNode(DobcNode):
             self.ctrl.commit(req, self.ctrl.make_plan(req))
             self.planned(time.perf_counter() - started)
         elif req is not None and self.worker is not None:
-            self.worker.submit(req)
-            self.planning = (req, time.perf_counter())
+            try:
+                self.worker.submit(req)
+                self.planning = (req, time.perf_counter())
+            except PlanWorkerError as exc:  # the plan process is gone: the plan in force goes on, said as ERROR
+                self.ctrl.drop(req)
+                self.status(DiagnosticStatus.ERROR, f"plan of sample {req.J} not made, the previous plan stays: {exc}")
         u = self.ctrl.input_at(self.ctrl.index(t))
         if not np.all(np.isfinite(u)):
             self.status(DiagnosticStatus.ERROR, "non-finite input planned: not published")
