@@ -82,9 +82,12 @@ def test_rt_external_smoke(tmp_path):
     assert set(json.loads((tmp_path / "rt.json").read_text())["summary"]) == {"here composed 100", "here processes 100"}
 
 
+@pytest.mark.live
 def test_rt_external_receding_smoke(tmp_path):
     """--controller receding (the receding controller node, its plans in a child process; casadi needed), then
-    the section 6.8 table script on its JSON."""
+    the section 6.8 table script on its JSON. Marked live: with its plan process it is the heaviest smoke run, and in
+    the live group it does not run beside a live test (two CI runs with it beside them reran the SIGKILL test, whose
+    watchdog-onset bounds a loaded second core can break; docs/RELIABILITY.md)."""
     pytest.importorskip("casadi")
     out = _run("rt_external.py", "--controller", "receding", "--config", str(ROOT / "config" / "receding_working.yaml"),
                "--layouts", "processes", "--rates", "100", "--duration", "1.5", "--repeats", "1", "--skip", "0.5",
