@@ -64,6 +64,7 @@ setup(
     entry_points={
         "console_scripts": [f"{node} = {PACKAGE}.nodes.{node}:main" for node in NODES] + [
             f"composed = {PACKAGE}.nodes.composed:main",
+            f"composed_receding = {PACKAGE}.nodes.composed_receding:main",
             "dobc-sim = dobc_ros.sim:main",
             "dobc-launch = dobc_ros.launcher:main",
             "dobc-compare = dobc_ros.compare:main",

@@ -168,11 +168,13 @@ def offline_rms(values: dict[str, Any], duration: float, transient: float, contr
 
 def plan_summary(logdir: Path) -> str:
     """The receding controller's ``plan summary`` log line of a run (plans, computing time p50 / p99 / max, how
-    many took longer than the compute delay), or "" (another controller)."""
-    log = logdir / "receding_controller.log"
-    if not log.exists():
+    many took longer than the compute delay) from its own process's log or the composed one's, or "" (another
+    controller)."""
+    logs = [logdir / f"{name}.log" for name in ("receding_controller", "composed_receding")]
+    logs = [log for log in logs if log.exists()]
+    if not logs:
         return ""
-    lines = [ln for ln in log.read_text(errors="replace").splitlines() if "plan summary: " in ln]
+    lines = [ln for log in logs for ln in log.read_text(errors="replace").splitlines() if "plan summary: " in ln]
     return lines[-1].split("plan summary: ", 1)[1] if lines else "no summary (the node did not end cleanly)"
 
 

@@ -20,6 +20,8 @@ DEFAULT_NAMESPACE = "/dobc"
 PLANT = "plant_simulator"
 #: the executable that runs the four nodes in one process (:mod:`dobc_ros.nodes.composed`)
 COMPOSED = "composed"
+#: the one-process executable of each controller (:mod:`dobc_ros.nodes.composed_receding` for the receding one)
+COMPOSED_BY_CONTROLLER = {"adaptive_fuzzy_controller": COMPOSED, "receding_controller": "composed_receding"}
 #: the nodes' DDS transports: Fast DDS's own (shared memory + UDP), or UDP on 127.0.0.1 only (a shipped profile)
 TRANSPORTS = ("default", "udp-loopback")
 #: the shipped Fast DDS participant profile of ``udp-loopback`` (in ``config/``)
@@ -142,7 +144,8 @@ def node_table(mode: str, duration: float, recorders: int = 0,
 
 def processes(mode: str, duration: float, recorders: int = 0, composed: bool = False,
               external_plant: bool = False, controller: str = "adaptive_fuzzy_controller") -> list[Process]:
-    """The processes of a run: one per node of :func:`node_table`, or the one :data:`COMPOSED` process.
+    """The processes of a run: one per node of :func:`node_table`, or the one composed process of the controller
+    (:data:`COMPOSED_BY_CONTROLLER`).
 
     ``external_plant`` leaves the plant simulator out (a robot or another
     simulator publishes the state, and ``/clock`` in lockstep); then no process
@@ -151,16 +154,13 @@ def processes(mode: str, duration: float, recorders: int = 0, composed: bool = F
     Raises
     ------
     ValueError
-        ``composed`` with ``external_plant`` (the composed process always creates the plant), or with the
-        receding controller (the composed process creates the paper's four nodes).
+        ``composed`` with ``external_plant`` (the composed process always creates the plant).
     """
     if composed and external_plant:
         raise ValueError("composed and external_plant exclude each other: the composed process always runs the plant")
-    if composed and controller != "adaptive_fuzzy_controller":
-        raise ValueError(f"composed runs the paper's four nodes: {controller} runs in its own process only")
     entries = node_table(mode, duration, recorders, controller)
     if composed:
-        return [Process(COMPOSED, entries, ends_run=True)]
+        return [Process(COMPOSED_BY_CONTROLLER[controller], entries, ends_run=True)]
     return [Process(e.name, [e], ends_run=e.name == PLANT) for e in entries if not (external_plant and e.name == PLANT)]
 
 

@@ -56,7 +56,7 @@ from .configs import DEFAULT_CONFIG, config_or_default
 from .core.config import SCHEMA, load_params_file, validate
 from .core.errors import DobcError
 from .exit_codes import ExitCode
-from .launch_table import DEFAULT_NAMESPACE, TRANSPORTS, layout_problem, node_table, transport_variables
+from .launch_table import COMPOSED_BY_CONTROLLER, DEFAULT_NAMESPACE, TRANSPORTS, layout_problem, node_table, transport_variables
 from .progress import Bar, wanted
 
 #: the largest ROS_DOMAIN_ID the DDS port mapping allows (ROS 2 recommends 0..101)
@@ -148,8 +148,6 @@ class Launch:
                  controller: str = "adaptive_fuzzy_controller") -> None:
         if composed and external_plant:
             raise LaunchError("--composed and --external-plant exclude each other: the composed process runs the plant")
-        if composed and controller != "adaptive_fuzzy_controller":
-            raise LaunchError(f"--composed runs the paper's four nodes: --controller {controller} runs one process per node")
         self.config = str(Path(config).resolve())
         self.mode = mode
         self.duration = duration
@@ -157,7 +155,9 @@ class Launch:
         self.respawn = respawn
         self.composed = composed
         #: the process whose exit ends the run: the plant's, or the one process of all four
-        self.plant: str | None = None if external_plant else COMPOSED if composed else "plant_simulator"
+        #: the one process of ``--composed`` (its executable and module): the controller's
+        self.composed_name = COMPOSED_BY_CONTROLLER.get(controller, COMPOSED)
+        self.plant: str | None = None if external_plant else self.composed_name if composed else "plant_simulator"
         self.namespace = namespace
         self.env = transport_env(dict(os.environ), transport, network)
         if domain_id is not None:
@@ -205,7 +205,7 @@ class Launch:
             if Path(self.record).exists():
                 raise LaunchError(f"bag {self.record} exists already, not overwriting")
             self._spawn(RECORDER, [sys.executable, "-m", "msg_tools.cli", "bag", "record", "-o", self.record, "-a", "--timeout", "60"])
-        names = [COMPOSED] if self.composed else list(self.entries)
+        names = [self.composed_name] if self.composed else list(self.entries)
         # the plant's own process once the managed nodes are active (the composed process holds them all: at once)
         later = [self.plant] if self.managed and not self.composed and self.plant in names else []
         for name in names:
@@ -235,7 +235,7 @@ class Launch:
                 if call.returncode != 0:
                     why = err.strip().splitlines()[-1] if err.strip() else f"exit {call.returncode}"
                     raise LaunchError(f"{name} refused {transition}: {why}"
-                                      + self._log_tail(COMPOSED if self.composed else name))
+                                      + self._log_tail(self.composed_name if self.composed else name))
 
     def wait(self, timeout: float, progress: ClockProgress | None = None) -> int:
         """Supervise until the plant exits; returns the exit code of the run."""

@@ -7,6 +7,7 @@
     ros2 launch dobc_ros dobc.launch.py managed:=true                 # controller and observer as lifecycle nodes
     ros2 launch dobc_ros dobc.launch.py transport:=udp-loopback       # no shared memory (see below)
     ros2 launch dobc_ros dobc.launch.py controller:=receding config:=.../receding_working.yaml  # beyond the paper
+                                                                      # (with composed:=true: composed_receding)
     ros2 launch dobc_ros dobc.launch.py --show-args                   # every argument, documented
 
 It runs what ``dobc-launch`` runs: the processes, nodes and launcher

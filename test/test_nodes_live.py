@@ -235,7 +235,7 @@ def test_colcon_build_layout_and_executables_start(tmp_path):
     assert (tmp_path / "ws" / "install" / "dobc_ros" / "share" / "dobc_ros" / "package.xml").exists()
     # the Fast DDS profile of --transport udp-loopback / transport:=udp-loopback is installed with the configs
     assert (tmp_path / "ws" / "install" / "dobc_ros" / "share" / "dobc_ros" / "config" / "fastdds_udp_loopback.xml").is_file()
-    for exe in (*NODES, "composed", "receding_controller", "dobc-sim", "dobc-launch", "msg-tools"):
+    for exe in (*NODES, "composed", "receding_controller", "composed_receding", "dobc-sim", "dobc-launch", "msg-tools"):
         assert os.access(lib / exe, os.X_OK), exe
     # the installed executables run the installed package (what `ros2 run dobc_ros <name>` does)
     site = next((tmp_path / "ws" / "install" / "dobc_ros" / "lib").glob("python3*/site-packages"))

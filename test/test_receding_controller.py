@@ -60,8 +60,8 @@ def test_the_layout_needs_the_applied_input_drive_and_no_fuzzy_term():
     assert layout_problem(values_of(observer_drive="virtual_control"), "adaptive_fuzzy_controller") is None
     names = [e.name for e in node_table("lockstep", 1.0, controller="receding_controller")]
     assert names == ["plant_simulator", "disturbance_observer", "receding_controller", "reference_generator"]
-    with pytest.raises(ValueError, match="composed runs the paper's four nodes"):
-        processes("realtime", 1.0, composed=True, controller="receding_controller")
+    (one,) = processes("realtime", 1.0, composed=True, controller="receding_controller")
+    assert one.executable == "composed_receding" and [e.name for e in one.nodes] == names and one.ends_run
 
 
 # ---------------------------------------------------------------- the controller (casadi)

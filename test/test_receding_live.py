@@ -25,10 +25,10 @@ from msg_tools.bag import open_reader, read_series, typestore  # noqa: E402
 CONFIG = ROOT / "config" / "receding_working.yaml"
 
 
-def launch(tmp_path, config, mode: str, duration: float) -> tuple[subprocess.CompletedProcess, dict]:
+def launch(tmp_path, config, mode: str, duration: float, *extra: str) -> tuple[subprocess.CompletedProcess, dict]:
     bag = tmp_path / "bag"
     cmd = [sys.executable, "-m", "dobc_ros.launcher", "--controller", "receding", "--config", str(config), "--mode", mode,
-           "--duration", str(duration), "--record", str(bag), "--quiet", "--log-dir", str(tmp_path / "logs")]
+           "--duration", str(duration), "--record", str(bag), "--quiet", "--log-dir", str(tmp_path / "logs"), *extra]
     p = subprocess.run(cmd, env=ros_env(fresh_domain_id()), capture_output=True, text=True, timeout=240)
     series = read_series(bag)[0] if bag.exists() else {}
     return p, series
@@ -61,12 +61,13 @@ def diagnostics(bag) -> dict[str, str]:
     return last
 
 
-@pytest.mark.parametrize("interface", ["dobc", "joint_states"])
-def test_lockstep_suite_equals_the_offline_receding_loop(tmp_path, interface):
+@pytest.mark.parametrize("interface, layout", [("dobc", "processes"), ("joint_states", "processes"), ("dobc", "composed")])
+def test_lockstep_suite_equals_the_offline_receding_loop(tmp_path, interface, layout):
     # joint_states: the plant simulator plays a robot (JointState in, Float64MultiArray torques out) and the
-    # controller mirrors the state it used and the input it sent on the suite's topics (the observer's drive)
+    # controller mirrors the state it used and the input it sent on the suite's topics (the observer's drive);
+    # composed: the four nodes in one process (composed_receding)
     config = CONFIG if interface == "dobc" else config_copy(tmp_path, robot_interface="joint_states", joints=["a", "b"])
-    p, series = launch(tmp_path, config, "lockstep", 1.0)
+    p, series = launch(tmp_path, config, "lockstep", 1.0, *(["--composed"] if layout == "composed" else []))
     assert p.returncode == 0, p.stdout + p.stderr
     values = validate(load_params_file(CONFIG))[0]
     run = offline(values, 1.0)
