@@ -234,3 +234,4 @@ def test_the_plan_process_makes_the_parents_plan():
     assert not worker.process.is_alive()
     with pytest.raises(PlanWorkerError, match="the plan process is gone"):
         worker.submit(req)
+

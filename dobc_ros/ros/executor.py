@@ -106,6 +106,13 @@ def _drain(nodes: Sequence[FinishingNode], seconds: float = 1.0) -> None:
                 pass
 
 
+def raced_shutdown(exc: BaseException, context_ok: bool) -> bool:
+    """Whether ``exc``, raised out of a callback, is only the interrupt's doing: SIGINT makes rclpy shut the context
+    down, and a callback already running then fails to publish with "context is invalid" (seen once in CI: the plant
+    stopped mid-step, exit 70 instead of 0). Only with the context no longer ``ok``."""
+    return not context_ok and "context is invalid" in str(exc)
+
+
 def run_nodes(factories: Sequence[Callable[[], FinishingNode]], args: list[str] | None = None) -> int:
     """Create the nodes in one process and spin them on one executor until the first finishes; its code is
     returned (:class:`ExitCode`: OK finished or interrupted, ERROR bad parameters, DIVERGED, SOFTWARE a bug).
@@ -123,9 +130,12 @@ def run_nodes(factories: Sequence[Callable[[], FinishingNode]], args: list[str] 
         code = ExitCode.ERROR
     except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
         code = ExitCode.OK
-    except Exception:  # noqa: BLE001 - a bug: say so with the traceback and a distinct exit code
-        traceback.print_exc()
-        code = ExitCode.SOFTWARE
+    except Exception as exc:  # noqa: BLE001 - a bug: say so with the traceback and a distinct exit code
+        if raced_shutdown(exc, rclpy.ok()):
+            code = ExitCode.OK  # interrupted: the signal shut the context down while a callback was publishing
+        else:
+            traceback.print_exc()
+            code = ExitCode.SOFTWARE
     finally:
         for node in nodes:
             try:
