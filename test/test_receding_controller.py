@@ -3,6 +3,7 @@ runs, its plan made now or later (a real-time node's plan process), its paramete
 process itself. In-process, short runs; casadi is the ``analysis`` extra (skipped without it)."""
 
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -129,6 +130,12 @@ def test_step_by_step_equals_run_receding_to_the_bit():
     us, _ = closed_loop(values, ctrl, 300)
     assert np.array_equal(us, run.u[:300])
     assert len(ctrl.plans) == len(run.plans) == 6
+    # without the per-plan records (the node's setting) the same inputs, and the counts the records give
+    lean = RecedingController(values, ctrl.lower, ctrl.upper, settings_from_values(values), keep_plans=False)
+    us_lean, _ = closed_loop(values, lean, 300)
+    assert np.array_equal(us_lean, us) and lean.plans == []
+    assert lean.plan_count == 6 and lean.fallback_count == sum(p["fallback"] for p in ctrl.plans) == 0
+    assert dict(lean.later_statuses) == {"rti": 5} == dict(Counter(p["status"] for p in ctrl.plans[1:]))
 
 
 def test_a_plan_done_within_the_compute_delay_gives_the_same_inputs_as_one_made_at_once():

@@ -368,18 +368,25 @@ class RecedingController:
     known : Plant, optional
         The plant whose ``dynamics`` the plans use (default: :func:`nominal_plant`; ``model="true"`` passes the
         true plant).
+    keep_plans : bool
+        Keep every plan's record in :attr:`plans` (an offline run's log); False for a controller that runs for
+        hours (the node): only the counts are kept.
 
     Attributes
     ----------
     plans : list of dict
-        Per plan: ``t``, ``t_plan``, ``x_plan``, ``status``, ``success``, ``iterations``, ``seconds``,
-        ``objective``, ``retried``, ``fallback`` (:class:`RecedingRun`).
+        Per plan (with ``keep_plans``): ``t``, ``t_plan``, ``x_plan``, ``status``, ``success``, ``iterations``,
+        ``seconds``, ``objective``, ``retried``, ``fallback`` (:class:`RecedingRun`).
+    plan_count, fallback_count : int
+        Plans committed, and those of them not usable (the previous plan, shifted, applied instead).
+    later_statuses : Counter
+        The statuses of the plans after the first.
     first_plan : Solution or None
     """
 
     def __init__(self, values: Mapping[str, Any], lower: Array, upper: Array, settings: RecedingSettings,
                  t_start: float = 0.0, initial_fit: RecursiveLeastSquares | None = None,
-                 known: Plant | None = None) -> None:
+                 known: Plant | None = None, keep_plans: bool = True) -> None:
         st = settings
         st.check()
         self.st = st
@@ -408,7 +415,11 @@ class RecedingController:
         self.rti = (RTIPlanner(self.model_p, n, m, self.reference, self.lower, self.upper, st.horizon, st.interval,
                                st.substeps, st.rti_damping) if st.solver == "rti" else None)
         self.t_start = float(t_start)
+        self.keep_plans = bool(keep_plans)
         self.plans: list[dict[str, Any]] = []
+        self.plan_count = 0
+        self.fallback_count = 0
+        self.later_statuses: Counter[str] = Counter()
         self.first_plan: Solution | None = None
         self.prev: Solution | None = None  # the plan in force
         self.plan_index = 0  # the sample the plan in force was made at
@@ -485,11 +496,11 @@ class RecedingController:
         if prepared is not None and not (J == 0 and np.allclose(prepared[0], x, rtol=1e-9, atol=1e-9)
                                          and np.allclose(prepared[1], dhat, rtol=1e-9, atol=1e-9)):
             self.next_plan = J  # not the sample it was prepared for: plan now, from the prepared plan shifted
-        x, dhat = np.array(x, dtype=float), np.array(dhat, dtype=float)
         if self.fit is not None and J > 0 and J % self.st.learn_every == 0:
-            self.fit.update(polynomial_features(x, self.st.learn_degree), dhat)
+            self.fit.update(polynomial_features(np.asarray(x, dtype=float), self.st.learn_degree), np.asarray(dhat, dtype=float))
         if self.pending is not None or not (self.prev is None or J >= self.next_plan):
             return None
+        x, dhat = np.array(x, dtype=float), np.array(dhat, dtype=float)  # the request's own copies
         st, prev = self.st, self.prev
         Xg, Ug = _shifted(prev, (J - self.plan_index) // self.sub) if prev is not None else (None, None)
         req = PlanRequest(J, float(t), x, dhat, planning_parameters(st, self.m, x, dhat, self.fit),
@@ -543,7 +554,12 @@ class RecedingController:
         ``compute_delay`` after it stays the previous input, and a plan committed later than that acts from the
         sample it is committed at, on its own time grid."""
         sol, record = planned
-        self.plans.append(record)
+        self.plan_count += 1
+        self.fallback_count += int(bool(record["fallback"]))
+        if self.plan_count > 1:
+            self.later_statuses[str(record["status"])] += 1
+        if self.keep_plans:
+            self.plans.append(record)
         if self.first_plan is None:
             self.first_plan = sol
         self.prev = sol

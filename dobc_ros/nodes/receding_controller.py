@@ -36,7 +36,6 @@ Parameters changed during a run apply from the next plan (at the first sample wi
 from __future__ import annotations
 
 import time
-from collections import Counter
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -77,12 +76,13 @@ class RecedingControllerNode(DobcNode):
         dhat0 = np.asarray(values["initial_disturbance_estimate"], dtype=float)
         started = time.perf_counter()
         self.ctrl = RecedingController(values, np.asarray(values["saturation_lower"], dtype=float),
-                                       np.asarray(values["saturation_upper"], dtype=float), settings_from_values(values))
+                                       np.asarray(values["saturation_upper"], dtype=float), settings_from_values(values),
+                                       keep_plans=False)  # a node runs for hours: counts, not a record per plan
         self.dhat0 = dhat0
         if not self.params.lockstep:  # lockstep: the first plan at the first sample, from its x and Dhat (as offline)
             self.ctrl.prepare(x0, dhat0)
-            first = self.ctrl.plans[0]
-            self.get_logger().info(f"first plan (IPOPT, {first['status']}) made in {time.perf_counter() - started:.2f} s "
+            assert self.ctrl.first_plan is not None
+            self.get_logger().info(f"first plan (IPOPT, {self.ctrl.first_plan.status}) made in {time.perf_counter() - started:.2f} s "
                                    f"from initial_state, horizon {self.ctrl.st.horizon * self.ctrl.st.interval:g} s")
         self.plan_seconds = RingBuffer(5000)
         self.late_plans = 0
@@ -113,9 +113,9 @@ class RecedingControllerNode(DobcNode):
 
     def plan_summary(self) -> dict[str, str]:
         """/diagnostics: plans made, their computing time p50 / p99 / max [ms] and how many exceeded the delay."""
-        out = {"plans": str(len(self.ctrl.plans)), "plan_fallbacks": str(sum(1 for p in self.ctrl.plans if p["fallback"])),
+        out = {"plans": str(self.ctrl.plan_count), "plan_fallbacks": str(self.ctrl.fallback_count),
                "plans_over_compute_delay": str(self.late_plans)}
-        odd = Counter(str(p["status"]) for p in self.ctrl.plans[1:] if p["status"] != "rti")
+        odd = {k: v for k, v in self.ctrl.later_statuses.items() if k != "rti"}
         if odd:  # why plans were not usable (the first is IPOPT's)
             out["plan_statuses"] = "; ".join(f"{k}: {v}" for k, v in odd.items())
         if len(self.plan_seconds):
