@@ -56,14 +56,12 @@ from .configs import DEFAULT_CONFIG, config_or_default
 from .core.config import SCHEMA, load_params_file, validate
 from .core.errors import DobcError
 from .exit_codes import ExitCode
-from .launch_table import COMPOSED_BY_CONTROLLER, DEFAULT_NAMESPACE, TRANSPORTS, layout_problem, node_table, transport_variables
+from .launch_table import COMPOSED, COMPOSED_BY_CONTROLLER, DEFAULT_NAMESPACE, TRANSPORTS, layout_problem, node_table, transport_variables
 from .progress import Bar, wanted
 
 #: the largest ROS_DOMAIN_ID the DDS port mapping allows (ROS 2 recommends 0..101)
 MAX_DOMAIN_ID = 232
 RECORDER = "recorder"
-#: the one process of ``--composed`` (:mod:`dobc_ros.nodes.composed`)
-COMPOSED = "composed"
 
 
 class LaunchError(DobcError):

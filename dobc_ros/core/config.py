@@ -381,10 +381,10 @@ _REFERENCE_INPUTS = ("reference_type", "reference_amplitudes", "reference_freque
                      "step_start", "step_end", "m")
 
 
-def _whole_periods(seconds: float, period_s: float) -> float | None:
-    """``seconds / period_s`` if it is a whole number (to 1e-9), else None."""
-    ratio = seconds / period_s
-    return float(round(ratio)) if abs(ratio - round(ratio)) <= 1e-9 * max(1.0, ratio) else None
+def _whole(ratio: float) -> int | None:
+    """``ratio`` as an integer if it is a whole number (to 1e-9 relative), else None: the rates, periods and steps
+    that must divide one another."""
+    return int(round(ratio)) if abs(ratio - round(ratio)) <= 1e-9 * max(1.0, ratio) else None
 
 
 def receding_problem(values: Mapping[str, Any]) -> None:
@@ -394,10 +394,10 @@ def receding_problem(values: Mapping[str, Any]) -> None:
     sampling. Raises ConfigError with the reason."""
     T = 1.0 / float(values["control_rate"])
     h, d = float(values["receding_interval"]), float(values["receding_compute_delay"])
-    per = _whole_periods(h, T)
+    per = _whole(h / T)
     if per is None or per < 1:
         raise ConfigError(f"receding_interval {h:g} s must be a whole number (>= 1) of control periods ({T:g} s)")
-    if _whole_periods(d, T) is None or not d < h:
+    if _whole(d / T) is None or not d < h:
         raise ConfigError(f"receding_compute_delay {d:g} s must be a whole number of control periods ({T:g} s) "
                           f"below receding_interval {h:g} s")
     if int(values["receding_replan"]) > int(values["receding_horizon"]):
@@ -420,10 +420,11 @@ def monitor_every(values: Mapping[str, Any]) -> int:
         raise ConfigError("monitor_rate > 0 is refused in lockstep: its bags feed msg-tools bag export, which needs "
                           "every sample; use it with time_mode: realtime")
     ratio = float(values["control_rate"]) / rate
-    if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
+    every = _whole(ratio)
+    if every is None or every < 1:
         raise ConfigError(f"monitor_rate must divide control_rate (control_rate / monitor_rate a whole number >= 1); "
                           f"got {ratio:.6g}")
-    return int(round(ratio))
+    return every
 
 
 def cross_check(values: Mapping[str, Any], names: Iterable[str], changed: Iterable[str] | None = None) -> list[str]:
@@ -461,7 +462,8 @@ def cross_check(values: Mapping[str, Any], names: Iterable[str], changed: Iterab
             raise ConfigError(f"saturation_lower must be <= saturation_upper for every input, got {list(lo)} and {list(hi)}")
     if "integration_step" in names and due("integration_step", "control_rate"):
         ratio = 1.0 / (float(values["control_rate"]) * float(values["integration_step"]))
-        if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
+        steps = _whole(ratio)
+        if steps is None or steps < 1:
             raise ConfigError(f"the control period 1/control_rate must be a whole number (>= 1) of integration_step; got {ratio:.6g} steps")
     if "monitor_rate" in names and due("monitor_rate", "control_rate", "time_mode") and float(values["monitor_rate"]) > 0:
         monitor_every(values)
